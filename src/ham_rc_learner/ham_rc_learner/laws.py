@@ -1,0 +1,138 @@
+"""Costs (26), (28), time reversal R and the reversal-based learning laws (27) and §4.2.
+
+Signals are arrays of shape ``(N, 2)`` on the period grid ``t_k = k / rate``; the L2 inner
+product is ``⟨a, b⟩ = Σ_k a_k · b_k / rate``. Time reversal on that grid is the flip
+``R(s)_k = s_{N−1−k}``: the input-to-output map of a sampled linear system is a block-Toeplitz
+matrix G, and ``R G R = Gᵀ`` whenever the Markov parameters are symmetric (variational
+symmetry), which makes the laws below exact steepest descent on the discretised problem.
+
+Both laws are one ε-scaled scheme (ε = 1 is the paper):
+
+    perturbation  ū' = ū + ε R(∂Γ/∂y(y))
+    update        ū⁺ = ū (1 − k_u K) − (K / ε) R(y' − y)
+
+where y and y' are the outputs of the base and the perturbed period. With ∂Γ/∂y = y − y_d and
+k_u = 0 this is (27); with the gradient of (28) it is the law of §4.2.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "reverse",
+    "inner",
+    "ReversalCost",
+    "TrackingCost",
+    "OptimalCost",
+    "perturbed_input",
+    "updated_input",
+]
+
+
+def reverse(signal: np.ndarray) -> np.ndarray:
+    """Return the time reversal ``R(s)(t) = s(L − t)`` of a sampled signal (eq. 6)."""
+    return np.ascontiguousarray(np.asarray(signal)[::-1])
+
+
+def inner(a: np.ndarray, b: np.ndarray, rate_hz: float) -> float:
+    """Return the L2 inner product ``⟨a, b⟩ = ∫ a(t)·b(t) dt`` on the sample grid."""
+    return float(np.sum(np.asarray(a) * np.asarray(b))) / rate_hz
+
+
+class ReversalCost(ABC):
+    """A cost Γ(y, ū) whose gradient the reversal scheme can follow.
+
+    Subclasses give Γ, its gradient with respect to y (pointwise in time) and the weight k_u of
+    the input term ½ k_u ‖ū‖² (zero when the cost does not penalise the input).
+    """
+
+    rate_hz: float
+    input_weight: float = 0.0
+
+    @abstractmethod
+    def value(self, y: np.ndarray, u: np.ndarray) -> float:
+        """Return Γ for the output ``y`` produced by the input ``u``."""
+
+    @abstractmethod
+    def output_gradient(self, y: np.ndarray) -> np.ndarray:
+        """Return ∂Γ/∂y as a signal (the Riesz representer of the derivative in y)."""
+
+
+@dataclass
+class TrackingCost(ReversalCost):
+    """Cost (26): ``Γ = ½ ‖y − y_d‖²_L2``."""
+
+    reference: np.ndarray
+    rate_hz: float
+
+    def value(self, y: np.ndarray, u: np.ndarray) -> float:
+        e = np.asarray(y) - self.reference
+        return 0.5 * inner(e, e, self.rate_hz)
+
+    def output_gradient(self, y: np.ndarray) -> np.ndarray:
+        return np.asarray(y) - self.reference
+
+
+@dataclass
+class OptimalCost(ReversalCost):
+    """Cost (28): ``½ k_d ∫ F |y − y_d|² + ½ k_t ‖y − R y‖² + ½ k_u ‖ū‖²``.
+
+    The first term weighs the squared error with F, not F²: the law printed in §4.2 uses
+    ``k_d F (y − y_d)``, which is the exact gradient of this reading (with ‖F(y − y_d)‖² the law
+    would need F²). The gradient of the symmetry term is ``2 k_t (y − R y)`` since R² = id.
+    """
+
+    reference: np.ndarray
+    window: np.ndarray
+    rate_hz: float
+    k_d: float
+    k_t: float
+    k_u: float
+
+    @property
+    def input_weight(self) -> float:  # type: ignore[override]
+        return self.k_u
+
+    def value(self, y: np.ndarray, u: np.ndarray) -> float:
+        y = np.asarray(y)
+        e = y - self.reference
+        s = y - reverse(y)
+        u = np.asarray(u)
+        return 0.5 * (
+            self.k_d * inner(self.window[:, None] * e, e, self.rate_hz)
+            + self.k_t * inner(s, s, self.rate_hz)
+            + self.k_u * inner(u, u, self.rate_hz)
+        )
+
+    def output_gradient(self, y: np.ndarray) -> np.ndarray:
+        y = np.asarray(y)
+        return self.k_d * self.window[:, None] * (y - self.reference) + 2.0 * self.k_t * (
+            y - reverse(y)
+        )
+
+
+def perturbed_input(cost: ReversalCost, u: np.ndarray, y: np.ndarray, epsilon: float) -> np.ndarray:
+    """Return the perturbation-period input ``ū + ε R(∂Γ/∂y)`` (first lines of (27), §4.2)."""
+    return np.asarray(u) + epsilon * reverse(cost.output_gradient(y))
+
+
+def updated_input(
+    cost: ReversalCost,
+    u: np.ndarray,
+    y: np.ndarray,
+    y_perturbed: np.ndarray,
+    gain: float,
+    epsilon: float,
+) -> np.ndarray:
+    """Return the next base input ``ū (1 − k_u K) − (K / ε) R(y' − y)`` (second lines).
+
+    ``(y' − y) / ε`` approximates ``dΣ(ū)(R ∂Γ/∂y)``; by eq. (5) its reversal is the adjoint
+    ``(dΣ)*(∂Γ/∂y)``, so this is a steepest-descent step of size K on Γ.
+    """
+    return np.asarray(u) * (1.0 - cost.input_weight * gain) - (gain / epsilon) * reverse(
+        np.asarray(y_perturbed) - np.asarray(y)
+    )

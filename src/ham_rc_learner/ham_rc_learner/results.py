@@ -1,0 +1,83 @@
+"""Experiment outputs shared by ``ham-rc simulate`` and ``ham-rc run``.
+
+``periods.csv`` has one row per period (``period,phase,cost,excess_time_s,t0_s``), costs written
+with ``repr`` so they survive a round trip exactly; ``summary.json`` holds ``initial_cost``,
+``final_cost``, ``frozen_at`` and ``periods`` plus context; ``trajectories.npz`` the outputs.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ham_rc_learner.procedure import Phase, PeriodReport
+
+__all__ = ["PERIODS_HEADER", "write_periods_csv", "read_periods_csv", "summarize", "write_summary",
+           "write_trajectories"]
+
+PERIODS_HEADER = ("period", "phase", "cost", "excess_time_s", "t0_s")
+
+
+def write_periods_csv(path: Path, reports: Iterable[PeriodReport]) -> None:
+    """Write one row per period report, in order."""
+    with Path(path).open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(PERIODS_HEADER)
+        for r in reports:
+            writer.writerow([r.period, r.phase.value, repr(r.cost), repr(r.excess_time_s), repr(r.t0_s)])
+
+
+def read_periods_csv(path: Path) -> list[PeriodReport]:
+    """Read a ``periods.csv`` back into reports (raises ValueError on a wrong header)."""
+    with Path(path).open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or tuple(rows[0]) != PERIODS_HEADER:
+        raise ValueError(f"{path}: header must be {','.join(PERIODS_HEADER)}")
+    return [
+        PeriodReport(int(r[0]), Phase(r[1]), float(r[2]), float(r[3]), float(r[4])) for r in rows[1:]
+    ]
+
+
+def summarize(reports: Sequence[PeriodReport], frozen_at: int | None, **extra: Any) -> dict[str, Any]:
+    """Return the summary of an experiment: first and last base-or-frozen cost, freeze, count."""
+    judged = [r for r in reports if r.phase is not Phase.PERTURBED]
+    summary: dict[str, Any] = {
+        "initial_cost": judged[0].cost if judged else None,
+        "final_cost": judged[-1].cost if judged else None,
+        "frozen_at": frozen_at,
+        "periods": len(reports),
+    }
+    if judged and judged[0].cost and judged[-1].cost is not None:
+        summary["cost_ratio"] = judged[-1].cost / judged[0].cost
+    last = [r.excess_time_s for r in reports[-10:]]
+    if last:
+        summary["excess_time_last10_s"] = {"min": min(last), "max": max(last)}
+    summary.update(extra)
+    return _finite_or_none(summary)
+
+
+def _finite_or_none(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    return value
+
+
+def write_summary(path: Path, summary: dict[str, Any]) -> None:
+    Path(path).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+
+
+def write_trajectories(path: Path, times: np.ndarray, reference: np.ndarray,
+                       outputs: dict[int, np.ndarray], inputs: dict[int, np.ndarray]) -> None:
+    """Write per-period outputs/inputs as ``y_<period>``/``u_<period>`` arrays plus the grid."""
+    arrays = {"times": times, "reference": reference}
+    arrays.update({f"y_{p}": y for p, y in outputs.items()})
+    arrays.update({f"u_{p}": u for p, u in inputs.items()})
+    np.savez_compressed(path, **arrays)

@@ -1,0 +1,1 @@
+"""ham_rc_msgs_py."""
