@@ -1,0 +1,140 @@
+"""The learning laws on linear symmetric toy systems, where the optimum is known exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from ham_rc_learner.laws import OptimalCost, TrackingCost, inner, perturbed_input, reverse, updated_input
+from ham_rc_learner.learner import ReversalLearner
+from ham_rc_learner.procedure import (
+    PeriodResult,
+    ProcedureSettings,
+    RepetitiveProcedure,
+    StopRule,
+)
+from ham_rc_learner.references import window
+
+RATE = 20.0
+N = 40
+H = 1.0 / RATE
+
+
+def toy_operator(symmetric: bool = True) -> np.ndarray:
+    """Block-Toeplitz G of ẋ = −A x + B u, y = Bᵀx (a gradient system: J = 0), ZOH sampled.
+
+    y_k = Σ_{j<k} Bᵀ Φ^{k−j−1} Γ u_j, with Φ = e^{−Ah}, Γ = A⁻¹(I − Φ)B. With A symmetric all
+    Markov parameters BᵀΦ^iΓ are symmetric matrices; with ``symmetric=False`` A is not.
+    """
+    a = np.array([[2.0, 0.7, 0.0], [0.7, 1.5, 0.3], [0.0, 0.3, 1.0]])
+    if not symmetric:
+        a = a + np.array([[0.0, 0.9, 0.0], [-0.9, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    b = np.array([[1.0, 0.2], [0.0, 1.0], [0.5, 0.4]])
+    phi = scipy.linalg.expm(-a * H)
+    gam = np.linalg.solve(a, (np.eye(3) - phi) @ b)
+    g = np.zeros((2 * N, 2 * N))
+    for k in range(N):
+        for j in range(k):
+            g[2 * k : 2 * k + 2, 2 * j : 2 * j + 2] = b.T @ np.linalg.matrix_power(phi, k - j - 1) @ gam
+    return g
+
+
+def plant(g: np.ndarray):
+    return lambda u: (g @ u.reshape(-1)).reshape(N, 2)
+
+
+def learn(cost, g: np.ndarray, gain: float, periods: int) -> np.ndarray:
+    """Run the §3.1 procedure with the reversal learner on y = G u; return the frozen input."""
+    procedure = RepetitiveProcedure(
+        ProcedureSettings(gain=gain, error_bound=1.0, max_periods=periods, stop_rule=StopRule.PAPER,
+                          freeze_replay="best")
+    )
+    learner = ReversalLearner(cost, N)
+    run = plant(g)
+    plan = procedure.start()
+    last = None
+    while plan is not None:
+        u = learner.input_for(plan)
+        last = u
+        plan = procedure.on_period_result(PeriodResult(plan.period, learner.record(plan.period, run(u))))
+    assert procedure.frozen_at is not None, "the cost should stall at the optimum and freeze"
+    return last
+
+
+def test_toeplitz_operator_is_persymmetric() -> None:
+    """R G R = Gᵀ: the discrete form of variational symmetry the laws rely on."""
+    g = toy_operator()
+    p = np.kron(np.eye(N)[::-1], np.eye(2))
+    np.testing.assert_allclose(p @ g @ p, g.T, atol=1e-14)
+    g_bad = toy_operator(symmetric=False)
+    assert np.max(np.abs(p @ g_bad @ p - g_bad.T)) > 1e-3
+
+
+def test_update_is_exact_gradient_step_on_linear_plant() -> None:
+    """With y = G u, ū⁺ = ū − K ∇Γ(ū) exactly, for any ε (linearity)."""
+    g = toy_operator()
+    run = plant(g)
+    rng = np.random.default_rng(0)
+    yd = rng.normal(size=(N, 2))
+    cost = TrackingCost(yd, RATE)
+    u = rng.normal(size=(N, 2))
+    y = run(u)
+    for eps in (1.0, 0.01):
+        u_new = updated_input(cost, u, y, run(perturbed_input(cost, u, y, eps)), 0.3, eps)
+        grad = (g.T @ (y - yd).reshape(-1)).reshape(N, 2)  # ∇ of ½⟨e,e⟩ in the L2 inner product
+        np.testing.assert_allclose(u_new, u - 0.3 * grad, atol=1e-12)
+
+
+def test_tracking_law_converges_to_least_squares_optimum() -> None:
+    g = toy_operator()
+    rng = np.random.default_rng(3)
+    target_u = rng.normal(size=(N, 2))
+    yd = plant(g)(target_u) + 0.05 * rng.normal(size=(N, 2))  # not exactly reachable
+    cost = TrackingCost(yd, RATE)
+    sigma = np.linalg.norm(g, 2)
+    u = learn(cost, g, gain=1.0 / sigma**2, periods=40_001)
+    u_star = np.linalg.lstsq(g, yd.reshape(-1), rcond=None)[0].reshape(N, 2)
+    gap = cost.value(plant(g)(u), u) - cost.value(plant(g)(u_star), u_star)
+    assert gap <= 1e-6 * cost.value(np.zeros((N, 2)), u)
+
+
+def test_optimal_law_converges_to_exact_optimum_of_cost_28() -> None:
+    g = toy_operator()
+    t = np.arange(N) * H
+    centres = [0.0, t[N // 2], t[-1]]
+    f = window(t, centres, delta=0.4)
+    yd = np.zeros((N, 2))
+    yd[np.abs(t - centres[1]) < 0.4] = [0.5, -0.3]
+    cost = OptimalCost(reference=yd, window=f, rate_hz=RATE, k_d=5.0, k_t=2.0, k_u=0.05)
+    # Exact minimiser: Γ(u) = ½ h [k_d (Gu−yd)ᵀW(Gu−yd) + k_t |(I−P)Gu|² + k_u |u|²]
+    p = np.kron(np.eye(N)[::-1], np.eye(2))
+    w = np.kron(np.diag(f), np.eye(2))
+    s = np.eye(2 * N) - p
+    hess = cost.k_d * g.T @ w @ g + cost.k_t * g.T @ s.T @ s @ g + cost.k_u * np.eye(2 * N)
+    u_star = np.linalg.solve(hess, cost.k_d * g.T @ w @ yd.reshape(-1)).reshape(N, 2)
+    gain = 1.0 / np.linalg.eigvalsh(hess)[-1]
+    u = learn(cost, g, gain=gain, periods=20_001)
+    np.testing.assert_allclose(u, u_star, atol=1e-5 * np.max(np.abs(u_star)))
+
+
+def test_tracking_cost_and_gradient_agree() -> None:
+    """∂Γ/∂y of (26) and (28) is the Riesz representer: dΓ(y)(δy) = ⟨∂Γ/∂y, δy⟩."""
+    rng = np.random.default_rng(5)
+    t = np.arange(N) * H
+    costs = [
+        TrackingCost(rng.normal(size=(N, 2)), RATE),
+        OptimalCost(rng.normal(size=(N, 2)), window(t, [1.0], 0.5), RATE, 3.0, 2.0, 0.0),
+    ]
+    for cost in costs:
+        y, dy, u = rng.normal(size=(N, 2)), rng.normal(size=(N, 2)), rng.normal(size=(N, 2))
+        step = 1e-6
+        numeric = (cost.value(y + step * dy, u) - cost.value(y - step * dy, u)) / (2 * step)
+        assert numeric == pytest.approx(inner(cost.output_gradient(y), dy, RATE), rel=1e-6)
+
+
+def test_reverse_is_an_involution_and_isometry() -> None:
+    s = np.arange(10.0).reshape(5, 2)
+    np.testing.assert_array_equal(reverse(reverse(s)), s)
+    assert inner(reverse(s), reverse(s), 1.0) == inner(s, s, 1.0)
+    np.testing.assert_array_equal(reverse(s)[0], s[-1])
