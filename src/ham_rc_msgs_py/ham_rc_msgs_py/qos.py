@@ -1,0 +1,55 @@
+"""QoS profiles of the ham_rc topics.
+
+* samples (``/joint_states``): reliable, volatile, a deep queue; in sim time the plant never
+  has more than :data:`SIM_TIME_WINDOW` unacknowledged samples in flight, far below the depth,
+  so a consumer that keeps up loses nothing.
+* control (feed-forward, plan, results, events): reliable and transient-local, so a node that
+  joins late (or restarts) still receives the latest ones.
+* reports: reliable, transient-local and deep enough to hold a whole experiment.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["SAMPLES", "CONTROL", "REPORTS", "LATCHED", "ACKS", "CLOCK", "SIM_TIME_WINDOW"]
+
+#: In sim time, the plant waits for every consumer's ack before running this far ahead.
+SIM_TIME_WINDOW = 500
+
+SAMPLES = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=4 * SIM_TIME_WINDOW,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CONTROL = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=16,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+REPORTS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10_000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+ACKS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=16,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=100,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)

@@ -1,0 +1,22 @@
+"""setuptools build for the ament_python package ham_rc_msgs_py (see package.xml)."""
+from setuptools import find_packages, setup
+
+package_name = 'ham_rc_msgs_py'
+
+setup(
+    name=package_name,
+    version='0.1.0',  # keep equal to package.xml (checked by test/test_packaging.py)
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        # ament index marker: lets ament_index / `ros2 run` find the package
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='ham_rc developers',
+    maintainer_email='dev@ham-rc.invalid',
+    description='ham_rc message layer: topic names, QoS profiles and conversions to standard ROS 2 messages (pure Python, no custom interfaces).',
+    license='Apache-2.0',
+    entry_points={'console_scripts': []},
+)

@@ -1,0 +1,28 @@
+"""Build the sampled plant from validated parameter values (see ham_rc_msgs_py.params)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from ham_rc_plant.arm import ArmParameters, ClosedLoopArm, PDPreFeedback
+from ham_rc_plant.simulator import SampledPlant
+
+__all__ = ["closed_loop_from_parameters", "plant_from_parameters"]
+
+
+def closed_loop_from_parameters(values: dict[str, Any]) -> ClosedLoopArm:
+    """Return the arm with its PD pre-feedback from ``arm.*``, ``kp`` and ``kd``."""
+    arm = ArmParameters(
+        values["arm.b1"], values["arm.b2"], values["arm.b3"], values["arm.d1"], values["arm.d2"]
+    )
+    return ClosedLoopArm(arm, PDPreFeedback(tuple(values["kp"]), tuple(values["kd"])))
+
+
+def plant_from_parameters(values: dict[str, Any]) -> SampledPlant:
+    """Return a fresh sampled plant at Step 0 (rest at ``initial_position``)."""
+    return SampledPlant(
+        closed_loop_from_parameters(values),
+        values["rate_hz"],
+        tuple(values["initial_position"]),
+        values["substeps"],
+    )

@@ -1,0 +1,230 @@
+"""The plant-simulator node: the arm with PD pre-feedback, one JointState per sample.
+
+Subscribes ``/ham_rc/feedforward`` (the ū of coming periods) and publishes ``/joint_states``
+(position q, velocity q̇, effort = applied torque u) stamped exactly ``epoch + n / rate``,
+and ``/ham_rc/plant_events`` (period started, rest ended, input rejected). Two clock modes:
+
+* real time (``use_sim_time`` false): a thread produces sample n at the monotonic deadline
+  ``start + n / rate`` (see :class:`~ham_rc_plant.realtime.DeadlineClock`); late samples are
+  produced late, never dropped;
+* sim time (``use_sim_time`` true): the node is the clock. It publishes ``/clock`` and runs as
+  fast as its consumers acknowledge samples (``sim_time_consumers`` on ``/ham_rc/ack/<name>``),
+  and at the end of a rest it waits for the next period's command, so that the experiment is
+  the offline twin's, sample for sample.
+
+All logic is in :class:`~ham_rc_plant.player.PeriodPlayer`; this is the ROS adapter.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, UInt64
+
+from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.conversions import (
+    MessageError,
+    feedforward_from_msg,
+    joint_state_msg,
+    record_to_msg,
+    sample_stamp_ns,
+    time_msg,
+)
+from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
+from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
+from ham_rc_plant.factory import plant_from_parameters
+from ham_rc_plant.player import Command, PeriodPlayer
+from ham_rc_plant.realtime import DeadlineClock
+
+__all__ = ["PlantNode", "main"]
+
+
+class PlantNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(names.PLANT_NODE, **kwargs)
+        params = params_for(names.PLANT_NODE)
+        raw = declare_schema_parameters(self, params)
+        self.declare_parameter("timing_report", "", _doc("write sample timing JSON here on exit"))
+        self.values = validate_parameters(raw, params)
+        self.add_on_set_parameters_callback(schema_validator(params))
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        v = self.values
+        self.rate_hz = float(v["rate_hz"])
+        self.joint_names = list(v["joint_names"])
+        n_samples = _samples(v["period_s"], self.rate_hz)
+        self.player = PeriodPlayer(
+            plant_from_parameters(v),
+            n_samples,
+            input_limit=tuple(v["input_limit"]),
+            input_policy=v["input_policy"],
+        )
+        self.epoch_ns = 0 if self.sim_time else self.get_clock().now().nanoseconds
+        self._lock = threading.Condition()
+        self._acks: dict[str, int] = {}
+        self._stop = threading.Event()
+
+        self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
+        self.pub_events = self.create_publisher(
+            type(record_to_msg("state", {"state": "", "period": 0, "frozen_at": None, "detail": ""})),
+            names.PLANT_EVENTS, qos.CONTROL)
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
+        self.create_subscription(Float64MultiArray, names.FEEDFORWARD, self._on_feedforward,
+                                 qos.CONTROL)
+        self.consumers = list(v["sim_time_consumers"]) if self.sim_time else []
+        for consumer in self.consumers:
+            self.create_subscription(UInt64, names.ack_topic(consumer),
+                                     lambda msg, c=consumer: self._on_ack(c, msg), qos.ACKS)
+        self.clock_rt: DeadlineClock | None = None
+        self._thread = threading.Thread(target=self._run, name="plant-loop", daemon=True)
+        mode = "sim time" if self.sim_time else "real time"
+        self.get_logger().info(
+            f"{n_samples} samples per period at {self.rate_hz:g} Hz, {mode}"
+            + (f", waiting for acks of {', '.join(self.consumers)}" if self.consumers else ""))
+        self._thread.start()
+
+    # -- callbacks (executor thread) --------------------------------------------------------
+    def _on_feedforward(self, msg: Float64MultiArray) -> None:
+        try:
+            ff = feedforward_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().error(f"feed-forward refused: {exc}")
+            self._publish_event("input_rejected", {"period": 0, "reason": str(exc)})
+            return
+        with self._lock:
+            accepted = self.player.offer(Command(ff.period, ff.error_bound, ff.u))
+            events = self._drain()
+            self._lock.notify_all()
+        for kind, fields in events:
+            if kind == "input_rejected":
+                self.get_logger().warning(f"period {fields['period']}: {fields['reason']}")
+            self._publish_event(kind, fields)
+        if accepted:
+            self.get_logger().debug(f"feed-forward for period {ff.period} queued")
+
+    def _on_ack(self, consumer: str, msg: UInt64) -> None:
+        with self._lock:
+            self._acks[consumer] = max(self._acks.get(consumer, 0), int(msg.data))
+            self._lock.notify_all()
+
+    # -- the sample loop (own thread) -------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            if self.sim_time:
+                self._wait_for_consumers()
+            else:
+                self.clock_rt = DeadlineClock(self.rate_hz)
+            while not self._stop.is_set() and rclpy.ok(context=self.context):
+                self._one_sample()
+        except Exception as exc:  # noqa: BLE001 - report and stop, never hang
+            self.get_logger().fatal(f"plant loop failed: {exc!r}")
+            self._stop.set()
+
+    def _wait_for_consumers(self) -> None:
+        with self._lock:
+            while not self._stop.is_set() and (
+                any(c not in self._acks for c in self.consumers)
+                or self.pub_js.get_subscription_count() < len(self.consumers)
+            ):
+                self._lock.wait(0.05)
+
+    def _one_sample(self) -> None:
+        with self._lock:
+            sample = self.player.tick(wait_for_command=self.sim_time)
+            while sample is None and not self._stop.is_set():
+                self._publish_events_locked()
+                self._lock.wait(0.05)
+                sample = self.player.tick(wait_for_command=True)
+            if sample is None:
+                return
+            n = sample.index
+            if self.consumers:
+                while not self._stop.is_set() and min(self._acks.values()) + qos.SIM_TIME_WINDOW <= n:
+                    self._lock.wait(0.05)
+            events = self._drain()
+        for kind, fields in events:
+            self._publish_event(kind, fields)
+        stamp_ns = sample_stamp_ns(n, self.epoch_ns, self.rate_hz)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=time_msg(stamp_ns)))
+        self.pub_js.publish(
+            joint_state_msg(stamp_ns, self.joint_names, sample.position, sample.velocity, sample.effort))
+        with self._lock:
+            self.player.advance()
+        if self.clock_rt is not None:
+            self.clock_rt.wait_next()
+
+    def _drain(self) -> list[tuple[str, dict[str, Any]]]:
+        events, self.player.outbox = self.player.outbox, []
+        return events
+
+    def _publish_events_locked(self) -> None:
+        for kind, fields in self._drain():
+            self._publish_event(kind, fields)
+
+    def _publish_event(self, kind: str, fields: dict[str, Any]) -> None:
+        if kind in ("period_started", "rest_ended"):
+            fields = dict(fields, epoch_ns=self.epoch_ns, rate_hz=self.rate_hz)
+        self.pub_events.publish(record_to_msg(kind, fields, level=1 if kind == "input_rejected" else 0))
+
+    # -- shutdown ---------------------------------------------------------------------------
+    def shutdown(self) -> None:
+        """Stop the sample loop and write the timing report if one was asked for."""
+        self._stop.set()
+        with self._lock:
+            self._lock.notify_all()
+        self._thread.join(timeout=2.0)
+        path = self.get_parameter("timing_report").value
+        if path and self.clock_rt is not None and (stats := self.clock_rt.stats()) is not None:
+            Path(path).write_text(json.dumps(stats.__dict__, indent=2) + "\n")
+
+
+def _doc(text: str):
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    return ParameterDescriptor(description=text, read_only=True)
+
+
+def _samples(period_s: float, rate_hz: float) -> int:
+    n = period_s * rate_hz
+    if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
+        raise ConfigError(f"period_s: period_s * rate_hz must be a whole number, got {n!r}")
+    if abs(1e9 / rate_hz - round(1e9 / rate_hz)) > 1e-6:
+        raise ConfigError(f"rate_hz: must divide one second into whole nanoseconds, got {rate_hz!r}")
+    return int(round(n))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run ham_rc_plant plant``."""
+    rclpy.init(args=args)
+    node: PlantNode | None = None
+    try:
+        node = PlantNode()
+        rclpy.spin(node)
+    except ConfigError as exc:
+        print(f"plant: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

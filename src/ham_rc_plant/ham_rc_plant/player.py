@@ -1,0 +1,152 @@
+"""Playing feed-forward periods on the sampled plant, sample by sample (Step i(a) of §3.1).
+
+:class:`PeriodPlayer` is the plant node's logic without ROS: it keeps the commands offered for
+coming periods, starts the next one at the first sample after the rest condition ‖x‖ < b
+(eq. 8) holds, plays its ū sample by sample, applies ū ≡ 0 outside periods, and queues the
+events the node publishes (``period_started``, ``rest_ended``, ``input_rejected``).
+
+Sample ``n`` is the state at ``n / rate`` with ``ū_n`` held over ``[n, n + 1)``; a period that
+starts at sample ``s`` plays ``ū_0 … ū_{N−1}`` at samples ``s … s + N − 1`` and ends at
+``s + N``, where the rest begins and the check ‖x‖ < b is first made.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ham_rc_plant.simulator import PlantSample, SampledPlant
+
+__all__ = ["Command", "PeriodPlayer"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """The feed-forward of one period and the bound b of the rest after it."""
+
+    period: int
+    error_bound: float
+    u: np.ndarray
+
+
+@dataclass
+class _Playing:
+    command: Command
+    start: int
+    k: int = 0
+
+
+@dataclass
+class PeriodPlayer:
+    """See the module docstring. ``input_limit`` saturates ū per joint (policy ``clip``) or
+    makes a command that exceeds it be refused (policy ``refuse``)."""
+
+    plant: SampledPlant
+    n_samples: int
+    input_limit: tuple[float, float] = (math.inf, math.inf)
+    input_policy: str = "clip"
+    outbox: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.input_policy not in ("clip", "refuse"):
+            raise ValueError(f"input_policy must be clip or refuse, got {self.input_policy!r}")
+        self.pending: dict[int, Command] = {}
+        self.playing: _Playing | None = None
+        self.last_period: int | None = None
+        self.last_start = 0
+        self.last_end = 0
+        self.bound: float | None = None  # None before period 1: Step 0 starts at once
+        self.ready = True
+        self._limit = np.asarray(self.input_limit, dtype=float)
+
+    # -- commands --------------------------------------------------------------------------
+    @property
+    def next_period(self) -> int | None:
+        return None if self.last_period is None else self.last_period + 1
+
+    def offer(self, command: Command) -> bool:
+        """Take the command of a coming period; refuse (and report) a bad or stale one."""
+        reason = self._check(command)
+        if reason is None and self.input_policy == "refuse" and np.any(np.abs(command.u) > self._limit):
+            reason = f"|ū| exceeds input_limit {self._limit.tolist()} (policy refuse)"
+        if reason is not None:
+            self.outbox.append(("input_rejected", {"period": command.period, "reason": reason}))
+            return False
+        u = np.clip(command.u, -self._limit, self._limit)
+        if not np.array_equal(u, command.u):
+            self.outbox.append(("input_rejected", {
+                "period": command.period,
+                "reason": f"clipped to input_limit {self._limit.tolist()} (policy clip)"}))
+        self.pending[command.period] = Command(command.period, command.error_bound, u)
+        return True
+
+    def _check(self, command: Command) -> str | None:
+        u = np.asarray(command.u)
+        if u.shape != (self.n_samples, 2):
+            return f"ū has shape {u.shape}, expected {(self.n_samples, 2)}"
+        if not np.all(np.isfinite(u)):
+            return "ū has non-finite values"
+        if not (math.isfinite(command.error_bound) and command.error_bound > 0):
+            return f"error bound {command.error_bound!r} is not positive"
+        done = self.last_period if self.playing is None else self.playing.command.period
+        if done is not None and command.period <= done:
+            return f"period {command.period} is already over (now at {done})"
+        return None
+
+    # -- samples ---------------------------------------------------------------------------
+    def tick(self, wait_for_command: bool) -> PlantSample | None:
+        """Prepare the current sample: maybe end a rest or start a period; return the sample.
+
+        Returns None (and changes nothing but the events) when the rest is over, no command
+        for the next period is there and ``wait_for_command`` is set: in sim time the plant
+        then waits, so the next period starts exactly at τ. In real time it rests on.
+        """
+        if self.playing is None:
+            if not self.ready and self.plant.norm() < self.bound:
+                self.ready = True
+                self.outbox.append(("rest_ended", {
+                    "period": self.last_period, "start_sample": self.last_start,
+                    "end_sample": self.last_end, "ready_sample": self.plant.index}))
+            if self.ready:
+                command = self._take_next()
+                if command is not None:
+                    self.playing = _Playing(command, self.plant.index)
+                    self.outbox.append(("period_started", {
+                        "period": command.period, "start_sample": self.plant.index,
+                        "n_samples": self.n_samples}))
+                elif wait_for_command:
+                    return None
+        return self.plant.sample(self.current_input())
+
+    def current_input(self) -> tuple[float, float]:
+        """Return the ū held over the current sample (zero outside periods)."""
+        if self.playing is None:
+            return (0.0, 0.0)
+        u = self.playing.command.u[self.playing.k]
+        return (float(u[0]), float(u[1]))
+
+    def advance(self) -> None:
+        """Integrate over the current sample with its ū; close the period at its end."""
+        u1, u2 = self.current_input()
+        self.plant.step(u1, u2)
+        p = self.playing
+        if p is not None:
+            p.k += 1
+            if p.k == self.n_samples:
+                self.last_period = p.command.period
+                self.last_start = p.start
+                self.last_end = self.plant.index
+                self.bound = p.command.error_bound
+                self.ready = False
+                self.playing = None
+
+    def _take_next(self) -> Command | None:
+        if not self.pending:
+            return None
+        period = self.next_period if self.next_period is not None else min(self.pending)
+        for stale in [p for p in self.pending if p < period]:
+            del self.pending[stale]
+        return self.pending.pop(period, None)

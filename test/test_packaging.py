@@ -1,0 +1,212 @@
+"""Packaging checks for the three ament_python packages in src/.
+
+* package.xml (format 3) and setup.py/setup.cfg agree with each other and with
+  the dependencies the code needs;
+* a colcon build lays the executables out where ``ros2 run`` finds them.
+
+The helpers ``colcon_build``, ``colcon_env``, ``resolve_ros2_run_executable``
+and the session fixture ``colcon_install`` (one build per test run) are meant
+for reuse by the node tests::
+
+    from test_packaging import colcon_env, colcon_install, resolve_ros2_run_executable  # noqa: F401
+
+    def test_plant_starts(colcon_install, spawn):
+        exe = resolve_ros2_run_executable('ham_rc_plant', 'plant', colcon_install)
+        proc = spawn([str(exe)], env=colcon_env(colcon_install))
+"""
+import ast
+import configparser
+import contextlib
+import functools
+import importlib.metadata
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SRC = REPO / 'src'
+VENV_BIN = Path(sys.executable).parent  # colcon comes from the test venv
+VERSION = '0.1.0'
+
+# What each package declares: exec_depend keys and console scripts.
+PACKAGES = {
+    'ham_rc_msgs_py': dict(
+        exec_depends={'rclpy', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs',
+                      'builtin_interfaces', 'rosgraph_msgs', 'rcl_interfaces',
+                      'python3-numpy'},
+        executables=set()),
+    'ham_rc_plant': dict(
+        exec_depends={'rclpy', 'ham_rc_msgs_py', 'sensor_msgs', 'std_msgs',
+                      'rosgraph_msgs', 'python3-numpy'},
+        executables={'plant'}),
+    'ham_rc_learner': dict(
+        exec_depends={'rclpy', 'ham_rc_msgs_py', 'ham_rc_plant', 'std_msgs',
+                      'std_srvs', 'diagnostic_msgs', 'rcl_interfaces',
+                      'python3-numpy', 'python3-scipy', 'python3-yaml'},
+        executables={'learner', 'supervisor', 'ham-rc'}),
+}
+
+
+# --------------------------------------------------------------------------
+# helpers
+
+def colcon_build(workspace, env=None):
+    """Build src/ with colcon into ``workspace``; return its install base.
+
+    Isolated layout (no --merge-install), as on a ROS machine:
+    ``<workspace>/install/<pkg>/lib/<pkg>/<exe>``.  Raises AssertionError with
+    colcon's output if the build fails.
+    """
+    workspace = Path(workspace)
+    install_base = workspace / 'install'
+    cmd = [str(VENV_BIN / 'colcon'), '--log-base', str(workspace / 'log'),
+           'build', '--base-paths', str(SRC),
+           '--build-base', str(workspace / 'build'),
+           '--install-base', str(install_base)]
+    env = dict(os.environ if env is None else env)
+    env['COLCON_HOME'] = str(workspace / 'colcon_home')  # ignore ~/.colcon
+    env['PATH'] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
+    result = subprocess.run(cmd, cwd=workspace, env=env, stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, timeout=600)
+    assert result.returncode == 0, f'{" ".join(cmd)} failed:\n{result.stdout}'
+    return install_base
+
+
+@functools.lru_cache(maxsize=None)
+def _sourced_env(install_base):
+    out = subprocess.run(
+        ['bash', '-c', 'source "$1/setup.bash" && env -0', 'bash', install_base],
+        check=True, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE).stdout
+    return dict(item.split('=', 1) for item in out.decode().split('\0') if '=' in item)
+
+
+def colcon_env(install_base):
+    """The environment after ``source <install_base>/setup.bash`` (a fresh copy).
+
+    Sets AMENT_PREFIX_PATH, PYTHONPATH, ... on top of the current os.environ
+    (which conftest.py has already made DDS-isolated).
+    """
+    return dict(_sourced_env(str(Path(install_base).resolve())))
+
+
+@contextlib.contextmanager
+def _environ(**values):
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def resolve_ros2_run_executable(package, exe, install_base):
+    """Return the file ``ros2 run <package> <exe>`` would start.
+
+    Same lookup as ros2run: ament index prefix of ``package`` (with
+    AMENT_PREFIX_PATH as ``source <install_base>/setup.bash`` sets it), then
+    the executable file ``<prefix>/lib/<package>/<exe>``.  Run it with
+    ``env=colcon_env(install_base)``.  Raises LookupError if not found.
+    """
+    from ament_index_python.packages import (PackageNotFoundError,
+                                             get_package_prefix)
+    ament_prefix_path = colcon_env(install_base).get('AMENT_PREFIX_PATH', '')
+    with _environ(AMENT_PREFIX_PATH=ament_prefix_path):
+        try:
+            prefix = get_package_prefix(package)
+        except PackageNotFoundError as exc:
+            raise LookupError(f'package {package!r} not in {ament_prefix_path!r}') from exc
+    path = Path(prefix, 'lib', package, exe)
+    if not (path.is_file() and os.access(path, os.X_OK)):
+        raise LookupError(f'no executable {exe!r} for package {package!r} at {path}')
+    return path
+
+
+def _setup_kwargs(pkg):
+    """Literal keyword arguments of the setup() call in src/<pkg>/setup.py."""
+    tree = ast.parse((SRC / pkg / 'setup.py').read_text())
+    names = {t.id: ast.literal_eval(n.value) for n in tree.body
+             if isinstance(n, ast.Assign) and isinstance(n.value, ast.Constant)
+             for t in n.targets if isinstance(t, ast.Name)}
+    call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call)
+                and getattr(n.func, 'id', None) == 'setup')
+    kwargs = {}
+    for kw in call.keywords:
+        if isinstance(kw.value, ast.Name) and kw.value.id in names:
+            kwargs[kw.arg] = names[kw.value.id]
+        else:
+            with contextlib.suppress(ValueError):
+                kwargs[kw.arg] = ast.literal_eval(kw.value)
+    return kwargs
+
+
+# --------------------------------------------------------------------------
+# metadata (fast)
+
+@pytest.mark.parametrize('pkg', sorted(PACKAGES))
+def test_package_xml_and_setup_agree(pkg):
+    root = ET.parse(SRC / pkg / 'package.xml').getroot()
+    assert root.tag == 'package' and root.get('format') == '3'
+    assert root.findtext('name') == pkg
+    assert root.findtext('version') == VERSION
+    assert root.findtext('license') == 'Apache-2.0'
+    maintainer = root.find('maintainer')
+    assert maintainer.text == 'ham_rc developers'
+    assert maintainer.get('email') == 'dev@ham-rc.invalid'
+    assert root.findtext('export/build_type') == 'ament_python'
+    assert {e.text for e in root.findall('exec_depend')} == PACKAGES[pkg]['exec_depends']
+    assert {e.text for e in root.findall('test_depend')} == {'python3-pytest'}
+
+    kwargs = _setup_kwargs(pkg)
+    assert kwargs['name'] == pkg
+    assert kwargs['version'] == root.findtext('version')
+    scripts = kwargs.get('entry_points', {}).get('console_scripts', [])
+    assert {s.split('=')[0].strip() for s in scripts} == PACKAGES[pkg]['executables']
+    assert (SRC / pkg / 'resource' / pkg).is_file()  # ament index marker
+
+    cfg = configparser.ConfigParser(interpolation=None)
+    cfg.read(SRC / pkg / 'setup.cfg')
+    assert cfg['develop']['script_dir'] == f'$base/lib/{pkg}'
+    assert cfg['install']['install_scripts'] == f'$base/lib/{pkg}'
+
+
+@pytest.mark.parametrize('pkg', sorted(PACKAGES))
+def test_console_scripts_in_venv_bin(pkg):
+    """`make bootstrap`'s editable installs put the scripts in the venv's bin/."""
+    try:
+        dist = importlib.metadata.distribution(pkg)
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip(f'{pkg} is not installed in this interpreter (run `make bootstrap`)')
+    names = {ep.name for ep in dist.entry_points if ep.group == 'console_scripts'}
+    assert names == PACKAGES[pkg]['executables']
+    for name in names:
+        assert os.access(VENV_BIN / name, os.X_OK), f'{VENV_BIN / name} missing'
+
+
+# --------------------------------------------------------------------------
+# colcon build (slow)
+
+@pytest.fixture(scope='session')
+def colcon_install(tmp_path_factory):
+    """Install base of a colcon build of src/, shared by the whole session."""
+    return colcon_build(tmp_path_factory.mktemp('colcon_ws'))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('pkg,exe', sorted((pkg, exe) for pkg, spec in PACKAGES.items()
+                                           for exe in spec['executables']))
+def test_colcon_build_ros2_run_layout(colcon_install, pkg, exe):
+    path = resolve_ros2_run_executable(pkg, exe, colcon_install)
+    assert path == colcon_install / pkg / 'lib' / pkg / exe
+    # The script's interpreter is the venv's python, found after sourcing.
+    assert path.read_text().startswith(f'#!{VENV_BIN}/python')
+    env = colcon_env(colcon_install)
+    assert str(colcon_install / pkg) in env['AMENT_PREFIX_PATH'].split(os.pathsep)
