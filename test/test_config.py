@@ -115,4 +115,4 @@ def test_schema_is_consistent() -> None:
     names = [p.name for p in SCHEMA]
     assert len(names) == len(set(names))
     for p in SCHEMA:
-        assert p.description and p.kind in {"float", "int", "str", "float[]", "str[]"}
+        assert p.description and p.kind in {"float", "int", "bool", "str", "float[]", "str[]"}

@@ -223,7 +223,7 @@ class RepetitiveProcedure:
             raise ProcedureError(
                 f"result for period {result.period} unexpected (awaiting {expected})"
             )
-        if not math.isfinite(result.cost):
+        if result.complete and not math.isfinite(result.cost):
             raise ProcedureError(f"period {result.period}: cost is not finite ({result.cost!r})")
         self._awaiting_result = False
         self._costs[plan.period] = result.cost

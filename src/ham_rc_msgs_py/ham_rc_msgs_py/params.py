@@ -42,7 +42,7 @@ class ConfigError(ValueError):
 class Param:
     """One parameter: name, type, default (None: required), bounds and documentation.
 
-    ``kind`` is one of ``float``, ``int``, ``str``, ``float[]``, ``str[]``. ``owner`` is the
+    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``float[]``, ``str[]``. ``owner`` is the
     node that uses it (``SHARED``: every node). ``read_only`` parameters cannot change while
     a node runs; ``lower``/``upper`` bound numbers (``lower_open``: strictly greater).
     """
@@ -106,6 +106,8 @@ SCHEMA: tuple[Param, ...] = (
        owner="plant", lower=1),
     _P("sim_time_consumers", "str[]", ["learner"],
        "sim time: nodes whose sample acks the plant waits for (flow control)", owner="plant"),
+    _P("clock_every", "int", 10, "sim time: publish /clock every this many samples", owner="plant",
+       lower=1),
     _P("input_limit", "float[]", [500.0, 500.0],
        "saturation |ū_j| ≤ limit_j of the feed-forward torque [N m]", owner="plant", length=2,
        lower=0.0, lower_open=True),
@@ -132,6 +134,8 @@ SCHEMA: tuple[Param, ...] = (
        owner="supervisor", lower=0.0, lower_open=True, upper=0.999, read_only=False),
     _P("max_backoffs", "int", 3, "safeguarded rule: consecutive back-offs before freezing",
        owner="supervisor", lower=0, read_only=False),
+    _P("autostart", "bool", True, "start the experiment as soon as the node is up (else call "
+       "the start service)", owner="supervisor"),
     _P("max_rest_s", "float", 30.0, "longest rest waited for ‖x‖ < b before giving up [s]",
        owner="supervisor", lower=0.0, lower_open=True, read_only=False),
 )
@@ -164,6 +168,10 @@ def validate_value(param: Param, value: Any, where: str | None = None) -> Any:
 
     if param.kind in ("float", "int"):
         return number(value, param.kind == "int")
+    if param.kind == "bool":
+        if not isinstance(value, bool):
+            raise fail("must be true or false")
+        return value
     if param.kind == "str":
         if not isinstance(value, str):
             raise fail("must be a string")

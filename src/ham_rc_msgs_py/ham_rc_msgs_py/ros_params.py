@@ -29,6 +29,7 @@ __all__ = ["descriptor", "declare_schema_parameters", "schema_validator"]
 _TYPES = {
     "float": ParameterType.PARAMETER_DOUBLE,
     "int": ParameterType.PARAMETER_INTEGER,
+    "bool": ParameterType.PARAMETER_BOOL,
     "str": ParameterType.PARAMETER_STRING,
     "float[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
     "str[]": ParameterType.PARAMETER_STRING_ARRAY,

@@ -25,8 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt64
@@ -42,6 +42,7 @@ from ham_rc_msgs_py.conversions import (
 )
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
+from ham_rc_msgs_py.runtime import run_node
 from ham_rc_plant.factory import plant_from_parameters
 from ham_rc_plant.player import Command, PeriodPlayer
 from ham_rc_plant.realtime import DeadlineClock
@@ -76,12 +77,11 @@ class PlantNode(Node):
         self._stop = threading.Event()
 
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
-        self.pub_events = self.create_publisher(
-            type(record_to_msg("state", {"state": "", "period": 0, "frozen_at": None, "detail": ""})),
-            names.PLANT_EVENTS, qos.CONTROL)
+        self.pub_events = self.create_publisher(DiagnosticStatus, names.PLANT_EVENTS, qos.CONTROL)
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
         self.create_subscription(Float64MultiArray, names.FEEDFORWARD, self._on_feedforward,
                                  qos.CONTROL)
+        self.clock_every = int(v["clock_every"])
         self.consumers = list(v["sim_time_consumers"]) if self.sim_time else []
         for consumer in self.consumers:
             self.create_subscription(UInt64, names.ack_topic(consumer),
@@ -156,7 +156,7 @@ class PlantNode(Node):
         for kind, fields in events:
             self._publish_event(kind, fields)
         stamp_ns = sample_stamp_ns(n, self.epoch_ns, self.rate_hz)
-        if self.pub_clock is not None:
+        if self.pub_clock is not None and n % self.clock_every == 0:
             self.pub_clock.publish(Clock(clock=time_msg(stamp_ns)))
         self.pub_js.publish(
             joint_state_msg(stamp_ns, self.joint_names, sample.position, sample.velocity, sample.effort))
@@ -207,23 +207,7 @@ def _samples(period_s: float, rate_hz: float) -> int:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run ham_rc_plant plant``."""
-    rclpy.init(args=args)
-    node: PlantNode | None = None
-    try:
-        node = PlantNode()
-        rclpy.spin(node)
-    except ConfigError as exc:
-        print(f"plant: error: {exc}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.shutdown()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    return run_node(names.PLANT_NODE, PlantNode, args)
 
 
 if __name__ == "__main__":  # pragma: no cover

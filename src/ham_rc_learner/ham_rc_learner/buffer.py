@@ -1,0 +1,85 @@
+"""Cutting the sample stream into period buffers by sample index, never by wall clock.
+
+Samples arrive as ``(n, q)`` with the plant's sample index n; the plant announces that period
+p started at sample s. The buffer of p is the samples ``s … s + N − 1``. It is complete when
+all N are there; it is incomplete as soon as a later sample has arrived while one of them is
+missing (the stream is delivered in order, so a missing sample will not come any more).
+Samples may arrive before or after the announcement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["PeriodOutcome", "PeriodBuffer"]
+
+
+@dataclass(frozen=True)
+class PeriodOutcome:
+    """A finished period: its output buffer (None if incomplete) and the samples received."""
+
+    period: int
+    start: int
+    y: np.ndarray | None
+    received: int
+
+    @property
+    def complete(self) -> bool:
+        return self.y is not None
+
+
+class PeriodBuffer:
+    """See the module docstring. ``keep`` bounds how many old samples are kept unassigned."""
+
+    def __init__(self, n_samples: int, keep: int | None = None) -> None:
+        self.n_samples = int(n_samples)
+        self.keep = keep if keep is not None else 4 * self.n_samples
+        self._samples: dict[int, tuple[float, float]] = {}
+        self._open: dict[int, list[int]] = {}  # period -> [start, count]
+        self.highest = -1
+        self.received = 0
+
+    def add_sample(self, n: int, q: tuple[float, float]) -> list[PeriodOutcome]:
+        """Add sample n; return the periods this completes or shows to be incomplete."""
+        if n in self._samples:
+            return []
+        self._samples[n] = q
+        self.received += 1
+        self.highest = max(self.highest, n)
+        for start_count in self._open.values():
+            if start_count[0] <= n < start_count[0] + self.n_samples:
+                start_count[1] += 1
+        return self._finish()
+
+    def open_period(self, period: int, start: int) -> list[PeriodOutcome]:
+        """Announce that ``period`` started at sample ``start``."""
+        if period in self._open:
+            return []
+        count = sum(1 for n in range(start, start + self.n_samples) if n in self._samples)
+        self._open[period] = [start, count]
+        return self._finish()
+
+    def _finish(self) -> list[PeriodOutcome]:
+        done: list[PeriodOutcome] = []
+        for period, (start, count) in list(self._open.items()):
+            end = start + self.n_samples
+            if count == self.n_samples:
+                y = np.array([self._samples[n] for n in range(start, end)], dtype=float)
+                done.append(PeriodOutcome(period, start, y, count))
+            elif self.highest >= end:
+                done.append(PeriodOutcome(period, start, None, count))
+            else:
+                continue
+            del self._open[period]
+        if done or len(self._samples) > self.keep + self.n_samples:
+            self._prune()
+        return done
+
+    def _prune(self) -> None:
+        floor = self.highest - self.keep
+        if self._open:
+            floor = min(floor, min(s for s, _ in self._open.values()))
+        for n in [n for n in self._samples if n < floor]:
+            del self._samples[n]

@@ -1,0 +1,158 @@
+"""The learner node: buffers each period by sample index and applies the reversal-based law.
+
+Subscribes ``/joint_states`` (samples), ``/ham_rc/plant_events`` (where each period starts)
+and ``/ham_rc/plan`` (what the supervisor wants next); publishes the next period's ū on
+``/ham_rc/feedforward`` and each period's cost and completeness on ``/ham_rc/period_result``.
+In sim time it acknowledges samples on ``/ham_rc/ack/learner`` so the plant never outruns it.
+All the numerics are the core's (:class:`~ham_rc_learner.learner.ReversalLearner`).
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, UInt64
+
+from ham_rc_learner.buffer import PeriodBuffer, PeriodOutcome
+from ham_rc_learner.config import ExperimentConfig
+from ham_rc_learner.learner import LearnerError, ReversalLearner
+from ham_rc_learner.procedure import Action, Phase, PeriodPlan
+from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.conversions import (
+    Feedforward,
+    MessageError,
+    feedforward_to_msg,
+    record_from_msg,
+    record_to_msg,
+    sample_index,
+)
+from ham_rc_msgs_py.params import params_for, validate_parameters
+from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
+from ham_rc_msgs_py.runtime import run_node
+
+__all__ = ["LearnerNode", "plan_from_fields", "main"]
+
+ACK_EVERY = 50
+
+
+def plan_from_fields(f: dict[str, Any]) -> PeriodPlan:
+    """Return the PeriodPlan of a decoded ``plan`` record."""
+    return PeriodPlan(
+        period=f["period"], phase=Phase(f["phase"]), action=Action(f["action"]), base=f["base"],
+        perturbed=f["perturbed"], gain=f["gain"], epsilon=f["epsilon"],
+        error_bound=f["error_bound"],
+    )
+
+
+class LearnerNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(names.LEARNER_NODE, **kwargs)
+        params = params_for(names.LEARNER_NODE)
+        values = validate_parameters(declare_schema_parameters(self, params), params)
+        self.add_on_set_parameters_callback(schema_validator(params))
+        self.config = ExperimentConfig(values)
+        self.learner = ReversalLearner(self.config.cost(), self.config.n_samples)
+        self.buffer = PeriodBuffer(self.config.n_samples)
+        self.rate_hz = self.config.rate_hz
+        self.epoch_ns: int | None = None
+        self._early: list[tuple[int, tuple[float, float]]] = []
+        self._done_plans: set[int] = set()
+
+        self.pub_ff = self.create_publisher(Float64MultiArray, names.FEEDFORWARD, qos.CONTROL)
+        self.pub_result = self.create_publisher(DiagnosticStatus, names.PERIOD_RESULT, qos.CONTROL)
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES)
+        self.create_subscription(DiagnosticStatus, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
+        self.create_subscription(DiagnosticStatus, names.PLAN, self._on_plan, qos.CONTROL)
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.pub_ack = None
+        self._acked = 0
+        if self.sim_time:
+            self.pub_ack = self.create_publisher(UInt64, names.ack_topic(self.get_name()), qos.ACKS)
+            # A wall-clock timer: the sim clock stands still until the plant hears from us.
+            self.create_timer(0.1, self._ack, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(
+            f"{self.config.mode} learner, {self.config.n_samples} samples per period")
+
+    # -- samples --------------------------------------------------------------------------
+    def _on_sample(self, msg: JointState) -> None:
+        q = (msg.position[0], msg.position[1])
+        if self.epoch_ns is None:  # the plant's epoch arrives with its first event
+            self._early.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, q))
+            return
+        n = sample_index(msg.header.stamp, self.epoch_ns, self.rate_hz)
+        self._handle(self.buffer.add_sample(n, q))
+        if self.pub_ack is not None and self.buffer.highest + 1 - self._acked >= ACK_EVERY:
+            self._ack()
+
+    def _ack(self) -> None:
+        if self.pub_ack is not None:
+            self._acked = self.buffer.highest + 1
+            self.pub_ack.publish(UInt64(data=max(self._acked, 0)))
+
+    def _on_event(self, msg: DiagnosticStatus) -> None:
+        try:
+            kind, f = record_from_msg(msg)
+        except MessageError as exc:
+            self.get_logger().warning(f"plant event ignored: {exc}")
+            return
+        if kind not in ("period_started", "rest_ended"):
+            return
+        if self.epoch_ns is None:
+            self.epoch_ns = f["epoch_ns"]
+            for stamp_ns, q in self._early:
+                n = round((stamp_ns - self.epoch_ns) * self.rate_hz / 1e9)
+                self._handle(self.buffer.add_sample(n, q))
+            self._early.clear()
+        if kind == "period_started":
+            self._handle(self.buffer.open_period(f["period"], f["start_sample"]))
+
+    def _handle(self, outcomes: list[PeriodOutcome]) -> None:
+        for out in outcomes:
+            if out.y is None:
+                cost = float("nan")
+                self.get_logger().warning(
+                    f"period {out.period} incomplete: {out.received}/{self.config.n_samples} samples")
+            else:
+                try:
+                    cost = self.learner.record(out.period, out.y)
+                except LearnerError as exc:
+                    self.get_logger().error(str(exc))
+                    continue
+            self.pub_result.publish(record_to_msg("result", {
+                "period": out.period, "cost": cost, "complete": out.y is not None,
+                "samples": out.received}))
+
+    # -- plans ----------------------------------------------------------------------------
+    def _on_plan(self, msg: DiagnosticStatus) -> None:
+        try:
+            kind, f = record_from_msg(msg)
+            plan = plan_from_fields(f)
+        except (MessageError, ValueError) as exc:
+            self.get_logger().warning(f"plan ignored: {exc}")
+            return
+        if plan.period in self._done_plans:
+            return
+        try:
+            u = self.learner.input_for(plan)
+        except LearnerError as exc:
+            self.get_logger().error(f"plan for period {plan.period} cannot be applied: {exc}")
+            return
+        self._done_plans.add(plan.period)
+        self.pub_ff.publish(feedforward_to_msg(
+            Feedforward(plan.period, plan.error_bound, plan.phase.value, u)))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run ham_rc_learner learner``."""
+    return run_node(names.LEARNER_NODE, LearnerNode, args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

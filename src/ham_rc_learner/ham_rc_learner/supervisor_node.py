@@ -1,0 +1,230 @@
+"""The supervisor node: the Step 0 / i(a) / i(b) procedure of §3.1, tuned through ROS.
+
+Runs the core's :class:`~ham_rc_learner.procedure.RepetitiveProcedure`. It sends each period's
+plan to the learner (``/ham_rc/plan``), takes the learner's cost (``/ham_rc/period_result``)
+and the plant's rest events (``/ham_rc/plant_events``: when ‖x‖ < b held again, hence Δt),
+and publishes one report per period (``/ham_rc/period_report``) and its state (latched
+``/ham_rc/supervisor_state``).
+
+Parameters come from the schema (``ham_rc_msgs_py.params``); tunable ones (gain, b, ε, stop
+rule, …) are validated by a set-parameters callback and apply from the next period on.
+Services (std_srvs): ``~/start``, ``~/stop``, ``~/reset`` (Trigger), ``~/freeze`` (SetBool),
+``~/status`` (Trigger, JSON in the message).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_srvs.srv import SetBool, Trigger
+
+from ham_rc_learner.config import ExperimentConfig
+from ham_rc_learner.procedure import (
+    PeriodPlan,
+    PeriodReport,
+    PeriodResult,
+    ProcedureError,
+    RepetitiveProcedure,
+)
+from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
+from ham_rc_msgs_py.params import params_for, validate_parameters, validate_value
+from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
+from ham_rc_msgs_py.runtime import run_node
+
+__all__ = ["SupervisorNode", "SETTINGS_PARAMETERS", "main"]
+
+#: Parameters that map one-to-one onto ProcedureSettings fields.
+SETTINGS_PARAMETERS = ("gain", "error_bound", "epsilon", "max_periods", "gain_decay",
+                       "stop_rule", "freeze_replay", "backoff_factor", "max_backoffs")
+
+
+class SupervisorNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(names.SUPERVISOR_NODE, **kwargs)
+        params = params_for(names.SUPERVISOR_NODE)
+        self._params = {p.name: p for p in params}
+        values = validate_parameters(declare_schema_parameters(self, params), params)
+        self.config = ExperimentConfig(values)
+        self.procedure = RepetitiveProcedure(self.config.procedure_settings())
+        self.add_on_set_parameters_callback(schema_validator(params, self._check_settings))
+        self.add_post_set_parameters_callback(self._apply_settings)
+
+        self.pub_plan = self.create_publisher(DiagnosticStatus, names.PLAN, qos.CONTROL)
+        self.pub_report = self.create_publisher(DiagnosticStatus, names.PERIOD_REPORT, qos.REPORTS)
+        self.pub_state = self.create_publisher(DiagnosticStatus, names.SUPERVISOR_STATE, qos.LATCHED)
+        self.create_subscription(DiagnosticStatus, names.PERIOD_RESULT, self._on_result, qos.CONTROL)
+        self.create_subscription(DiagnosticStatus, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
+        self.create_service(Trigger, names.SRV_START, self._srv_start)
+        self.create_service(Trigger, names.SRV_STOP, self._srv_stop)
+        self.create_service(Trigger, names.SRV_RESET, self._srv_reset)
+        self.create_service(SetBool, names.SRV_FREEZE, self._srv_freeze)
+        self.create_service(Trigger, names.SRV_STATUS, self._srv_status)
+        self.state = "idle"
+        self.detail = ""
+        self._publish_state()
+        if values["autostart"]:
+            self._start()
+
+    # -- parameters -----------------------------------------------------------------------
+    def _check_settings(self, changes: dict[str, Any]) -> str | None:
+        try:
+            replace(self.procedure.settings, **self._settings_changes(changes))
+        except ValueError as exc:
+            return str(exc)
+        return None
+
+    @staticmethod
+    def _settings_changes(changes: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in changes.items() if k in SETTINGS_PARAMETERS}
+
+    def _apply_settings(self, parameters: list[Parameter]) -> None:
+        changes = {p.name: validate_value(self._params[p.name], _plain(p.value))
+                   for p in parameters if p.name in SETTINGS_PARAMETERS}
+        if changes:
+            self.procedure.update_settings(**changes)
+            current = self.procedure.current.period if self.procedure.current else 0
+            self.get_logger().info(
+                f"{', '.join(f'{k}={v}' for k, v in changes.items())} from period {current + 1} on")
+
+    # -- procedure events -------------------------------------------------------------------
+    def _start(self) -> str:
+        if self.procedure.current is None:
+            self._send(self.procedure.start())
+            self._set_state("running", "")
+            return "started at period 1"
+        if self.procedure.stopped:
+            plan = self.procedure.resume()
+            self._set_state("running", "")
+            if plan is not None:
+                self._send(plan)
+                return f"resumed at period {plan.period}"
+            return "resumed; the next period follows the current one"
+        return "already running"
+
+    def _send(self, plan: PeriodPlan) -> None:
+        self.pub_plan.publish(record_to_msg("plan", {
+            "period": plan.period, "phase": plan.phase, "action": plan.action, "base": plan.base,
+            "perturbed": plan.perturbed, "gain": plan.gain, "epsilon": plan.epsilon,
+            "error_bound": plan.error_bound}))
+
+    def _on_result(self, msg: DiagnosticStatus) -> None:
+        try:
+            _, f = record_from_msg(msg)
+            plan = self.procedure.on_period_result(PeriodResult(f["period"], f["cost"], f["complete"]))
+        except (MessageError, ProcedureError) as exc:
+            self.get_logger().warning(f"result ignored: {exc}")
+            return
+        if not f["complete"]:
+            self.get_logger().warning(f"period {f['period']} incomplete ({f['samples']} samples): repeated")
+        if plan is not None:
+            self._send(plan)
+        self._flush_reports()
+
+    def _on_event(self, msg: DiagnosticStatus) -> None:
+        try:
+            kind, f = record_from_msg(msg)
+        except MessageError:
+            return
+        if kind != "rest_ended" or f["period"] is None:
+            return
+        rate = f["rate_hz"]
+        try:
+            self.procedure.on_rest(f["period"], f["start_sample"] / rate, f["end_sample"] / rate,
+                                   f["ready_sample"] / rate)
+        except ProcedureError as exc:
+            self.get_logger().warning(f"rest event ignored: {exc}")
+            return
+        self._flush_reports()
+
+    def _flush_reports(self) -> None:
+        total = self.procedure.settings.max_periods
+        for r in self.procedure.pop_reports():
+            self._publish_report(r, total)
+        if self.procedure.finished and self.state != "finished":
+            self._set_state("finished", f"{total} periods")
+        elif self.procedure.is_frozen and self.state == "running":
+            self._set_state("frozen", f"since period {self.procedure.frozen_at}")
+
+    def _publish_report(self, r: PeriodReport, total: int) -> None:
+        self.pub_report.publish(record_to_msg("report", {
+            "period": r.period, "phase": r.phase, "cost": r.cost, "excess_time_s": r.excess_time_s,
+            "t0_s": r.t0_s, "max_periods": total}))
+        self.get_logger().info(
+            f"period {r.period}/{total} {r.phase.value} cost {r.cost:.6g} Δt {r.excess_time_s:.3f} s")
+
+    def _set_state(self, state: str, detail: str) -> None:
+        self.state, self.detail = state, detail
+        self._publish_state()
+
+    def _publish_state(self) -> None:
+        current = self.procedure.current.period if self.procedure.current else 0
+        self.pub_state.publish(record_to_msg("state", {
+            "state": self.state, "period": current, "frozen_at": self.procedure.frozen_at,
+            "detail": self.detail}))
+
+    # -- services -------------------------------------------------------------------------
+    def _srv_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.message = self._start()
+        response.success = True
+        return response
+
+    def _srv_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.procedure.stop()
+        self._set_state("stopped", "no new period after the current one")
+        response.success, response.message = True, "stopping after the current period"
+        return response
+
+    def _srv_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.procedure.reset()
+        response.success, response.message = True, "back to Step 0 at the next period"
+        return response
+
+    def _srv_freeze(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        if request.data:
+            self.procedure.freeze()
+            response.message = "learning frozen from the next period"
+        else:
+            self.procedure.unfreeze()
+            if self.state == "frozen":
+                self._set_state("running", "")
+            response.message = "learning resumes from the next period"
+        response.success = True
+        return response
+
+    def _srv_status(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        p = self.procedure
+        last = p.history[-1] if p.history else None
+        response.success = True
+        response.message = json.dumps({
+            "state": self.state, "detail": self.detail,
+            "period": p.current.period if p.current else 0,
+            "phase": p.current.phase.value if p.current else None,
+            "frozen_at": p.frozen_at, "max_periods": p.settings.max_periods,
+            "gain": p.settings.gain, "error_bound": p.settings.error_bound,
+            "last_report": None if last is None else {
+                "period": last.period, "phase": last.phase.value, "cost": last.cost,
+                "excess_time_s": last.excess_time_s, "t0_s": last.t0_s},
+        })
+        return response
+
+
+def _plain(value: Any) -> Any:
+    return value.tolist() if hasattr(value, "tolist") else value
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run ham_rc_learner supervisor``."""
+    return run_node(names.SUPERVISOR_NODE, SupervisorNode, args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""The ``main()`` of every ham_rc node: init, spin, shut down cleanly, one-line errors.
+
+Nodes spin on rclpy's EventsExecutor (shipped as ``rclpy.experimental``), which costs far less
+per message than the SingleThreadedExecutor at 1 kHz; ``HAM_RC_EXECUTOR=single`` or
+``multi`` selects the classic executors instead (the benchmarks compare them).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+from rclpy.node import Node
+
+from ham_rc_msgs_py.params import ConfigError
+
+__all__ = ["make_executor", "run_node"]
+
+
+def make_executor(kind: str | None = None):
+    """Return an executor: ``events`` (default), ``single`` or ``multi``."""
+    kind = kind or os.environ.get("HAM_RC_EXECUTOR", "events")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind == "single":
+        return SingleThreadedExecutor()
+    if kind == "multi":
+        return MultiThreadedExecutor(num_threads=2)
+    raise ValueError(f"HAM_RC_EXECUTOR must be events, single or multi, got {kind!r}")
+
+
+def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Create the node, spin it until shutdown (Ctrl-C, SIGTERM), and clean up.
+
+    A configuration error is printed as one line and gives exit status 2. If the node has a
+    ``shutdown()`` method it is called before the node is destroyed.
+    """
+    rclpy.init(args=args)
+    node: Node | None = None
+    status = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        # EventsExecutor.spin() of these wheels busy-waits at 100 % CPU and does not notice a
+        # shutdown from SIGTERM; spin_once with a timeout blocks properly and does.
+        while rclpy.ok(context=node.context):
+            executor.spin_once(timeout_sec=0.1)
+    except ConfigError as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        status = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            stop = getattr(node, "shutdown", None)
+            if callable(stop):
+                stop()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return status
