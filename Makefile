@@ -30,9 +30,9 @@ PKG_META  := $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
 PIP_QUIET  ?= -q
 PIP_FILTER := 2>&1 | { grep -v "^WARNING: Location '.*' is ignored: it is neither a file nor a directory" || true; }
 
-# Today the CLI only simulates; switch to the ROS run with
-#   RUN_CMD='$(VENV)/bin/ham-rc run config/tracking.yaml --out runs/tracking --sim-time'
-RUN_CMD ?= $(VENV)/bin/ham-rc simulate config/tracking.yaml --out runs/tracking
+# The main job: the paper's tracking experiment as three ROS 2 processes in sim time
+#   (RUN_CMD='$(VENV)/bin/ham-rc simulate config/tracking.yaml --out runs/twin' runs the offline twin)
+RUN_CMD ?= $(VENV)/bin/ham-rc run config/tracking.yaml --out runs/tracking --sim-time
 
 PYTEST_ARGS ?=
 

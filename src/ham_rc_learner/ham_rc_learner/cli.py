@@ -7,6 +7,7 @@ shows a traceback for a user error.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -55,6 +56,39 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace) -> int:
+    from ham_rc_learner.run import RunError, RunOptions, parse_nodes, run_experiment
+
+    config = load_config(args.config)  # fail fast, before any process starts
+    try:
+        nodes = parse_nodes(args.nodes)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    options = RunOptions(config=args.config, out=args.out, sim_time=args.sim_time, nodes=nodes,
+                         timeout_s=args.timeout, extra_ros_args=tuple(args.ros_arg or ()))
+    total = config["max_periods"]
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    print(f"ham-rc run: {', '.join(nodes)} in ROS domain {domain} ({discovery.lower()} discovery), "
+          f"{'sim' if args.sim_time else 'real'} time; logs in {args.out / 'logs'}/", flush=True)
+
+    def show(report: PeriodReport) -> None:
+        if not args.quiet:
+            print(format_progress(report, total), flush=True)
+
+    try:
+        summary = run_experiment(options, show)
+    except RunError as exc:
+        print(f"ham-rc run: error: {exc}; kept {args.out}/periods.csv", file=sys.stderr)
+        return 130 if str(exc) == "interrupted" else 1
+    print(
+        f"{summary['periods']} periods in {summary['wall_time_s']:.1f} s; cost "
+        f"{summary['initial_cost']:.6g} → {summary['final_cost']:.6g}; frozen at "
+        f"{summary['frozen_at']}; wrote {args.out}/"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="ham-rc",
@@ -66,6 +100,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", type=Path, required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no per-period progress")
     sim.set_defaults(func=_simulate)
+    run = sub.add_parser("run", help="run the experiment with plant, learner and supervisor "
+                         "as separate ROS 2 processes")
+    run.add_argument("config", type=Path, help="experiment config (a ROS 2 parameter file)")
+    run.add_argument("--out", type=Path, required=True, help="output directory")
+    run.add_argument("--sim-time", action="store_true",
+                     help="the plant publishes /clock and runs as fast as the learner keeps up")
+    run.add_argument("--nodes", default="plant,learner,supervisor",
+                     help="comma-separated subset of plant,learner,supervisor to start here")
+    run.add_argument("--timeout", type=float, default=None, help="give up after this many s")
+    run.add_argument("--ros-arg", action="append", metavar="ARG",
+                     help="extra argument after --ros-args for every node (repeatable), "
+                     "e.g. --ros-arg=-p --ros-arg=supervisor:max_periods:=20")
+    run.add_argument("--quiet", action="store_true", help="no per-period progress")
+    run.set_defaults(func=_run)
     return parser
 
 
