@@ -272,3 +272,16 @@ def validate_parameters(values: dict[str, Any], params: tuple[Param, ...] = SCHE
         else:
             checked[param.name] = param.default
     return checked
+
+
+def schema_markdown() -> str:
+    """Return the parameter table of the README (generated from :data:`SCHEMA`)."""
+    rows = ["| parameter | node | type | default | tunable | meaning |",
+            "|---|---|---|---|---|---|"]
+    for p in SCHEMA:
+        default = "required" if p.default is None else f"`{p.default}`"
+        node = "all (`/**`)" if p.owner == SHARED else p.owner
+        tunable = "no" if p.read_only else "yes"
+        rows.append(f"| `{p.name}` | {node} | {p.kind} | {default} | {tunable} | "
+                    f"{p.description.replace('|', '/')} |")
+    return "\n".join(rows)
