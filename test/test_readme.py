@@ -13,7 +13,7 @@ def test_parameter_table_matches_schema() -> None:
     text = README.read_text()
     begin, end = "<!-- parameters:begin -->\n", "\n<!-- parameters:end -->"
     table = text[text.index(begin) + len(begin): text.index(end)]
-    assert table == schema_markdown(), "regenerate the README table from ham_rc_msgs_py.params"
+    assert table == schema_markdown(), "run: .venv/bin/python -m ham_rc_msgs_py.params README.md"
 
 
 def test_two_setup_commands_are_documented() -> None:

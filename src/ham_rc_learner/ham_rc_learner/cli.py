@@ -25,8 +25,9 @@ class UserError(Exception):
 
 def format_progress(report: PeriodReport, total: int) -> str:
     """Return the one-line progress of a period: ``period i/N phase cost Δt``."""
+    cost = "incomplete" if report.cost is None else f"{report.cost:.6g}"
     return (
-        f"period {report.period:>3}/{total}  {report.phase.value:<9}  cost {report.cost:.6g}"
+        f"period {report.period:>3}/{total}  {report.phase.value:<9}  cost {cost}"
         f"  Δt {report.excess_time_s:.3f} s  t0 {report.t0_s:.3f} s"
     )
 
@@ -65,14 +66,14 @@ def _run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
     options = RunOptions(config=args.config, out=args.out, sim_time=args.sim_time, nodes=nodes,
-                         timeout_s=args.timeout, extra_ros_args=tuple(args.ros_arg or ()))
-    total = config["max_periods"]
+                         timeout_s=args.timeout, extra_ros_args=tuple(args.ros_arg or ()),
+                         resume=args.resume)
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"ham-rc run: {', '.join(nodes)} in ROS domain {domain} ({discovery.lower()} discovery), "
           f"{'sim' if args.sim_time else 'real'} time; logs in {args.out / 'logs'}/", flush=True)
 
-    def show(report: PeriodReport) -> None:
+    def show(report: PeriodReport, total: int) -> None:
         if not args.quiet:
             print(format_progress(report, total), flush=True)
 
@@ -112,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--ros-arg", action="append", metavar="ARG",
                      help="extra argument after --ros-args for every node (repeatable), "
                      "e.g. --ros-arg=-p --ros-arg=supervisor:max_periods:=20")
+    run.add_argument("--resume", action="store_true",
+                     help="continue the experiment from OUT/checkpoints (learner memory and the "
+                     "supervisor's state) instead of starting at Step 0")
     run.add_argument("--quiet", action="store_true", help="no per-period progress")
     run.set_defaults(func=_run)
     return parser

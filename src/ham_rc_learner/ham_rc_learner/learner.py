@@ -7,6 +7,10 @@ still name, and applies the reversal-based law of :mod:`ham_rc_learner.laws` to 
 
 from __future__ import annotations
 
+import os
+import pickle
+from pathlib import Path
+
 import numpy as np
 
 from ham_rc_learner.laws import ReversalCost, perturbed_input, updated_input
@@ -84,6 +88,26 @@ class ReversalLearner:
             )
         self.outputs[period] = y
         return self.cost.value(y, self._input(period))
+
+    def save(self, path: str | Path, **extra: object) -> None:
+        """Write the learner's memory to ``path`` atomically (temp file, fsync, rename)."""
+        path = Path(path)
+        tmp = path.with_name(path.name + ".tmp")
+        state = {"inputs": self.inputs, "outputs": self.outputs, "plan": self._plan, **extra}
+        with tmp.open("wb") as fh:
+            pickle.dump(state, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    def restore(self, path: str | Path) -> dict[str, object]:
+        """Load the memory written by :meth:`save`; return the extra fields saved with it."""
+        with Path(path).open("rb") as fh:
+            state = pickle.load(fh)
+        self.inputs = state.pop("inputs")
+        self.outputs = state.pop("outputs")
+        self._plan = state.pop("plan")
+        return state
 
     def _input(self, period: int | None) -> np.ndarray:
         if period is None or period not in self.inputs:

@@ -10,6 +10,7 @@ All the numerics are the core's (:class:`~ham_rc_learner.learner.ReversalLearner
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -31,7 +32,7 @@ from ham_rc_msgs_py.conversions import (
     record_to_msg,
     sample_index,
 )
-from ham_rc_msgs_py.params import params_for, validate_parameters
+from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
 
@@ -64,6 +65,17 @@ class LearnerNode(Node):
         self.epoch_ns: int | None = None
         self._early: list[tuple[int, tuple[float, float]]] = []
         self._done_plans: set[int] = set()
+        self.checkpoint = values["checkpoint_path"]
+        if self.checkpoint and Path(self.checkpoint).exists():
+            try:
+                extra = self.learner.restore(self.checkpoint)
+            except Exception as exc:  # noqa: BLE001 - any unreadable file: refuse, keep it
+                raise ConfigError(f"checkpoint_path: cannot restore {self.checkpoint} ({exc!r}); "
+                                  "move it away to start afresh") from None
+            self._done_plans = set(extra.get("done_plans", ()))
+            self.get_logger().info(
+                f"resumed from {self.checkpoint}: periods {sorted(self.learner.inputs)} in memory, "
+                f"last plan {max(self._done_plans, default=None)}")
 
         self.pub_ff = self.create_publisher(Float64MultiArray, names.FEEDFORWARD, qos.CONTROL)
         self.pub_result = self.create_publisher(DiagnosticStatus, names.PERIOD_RESULT, qos.CONTROL)
@@ -111,12 +123,14 @@ class LearnerNode(Node):
                 self._handle(self.buffer.add_sample(n, q))
             self._early.clear()
         if kind == "period_started":
+            if f["period"] < max(self._done_plans, default=0):
+                return  # an old event replayed to a restarted learner: that period is over
             self._handle(self.buffer.open_period(f["period"], f["start_sample"]))
 
     def _handle(self, outcomes: list[PeriodOutcome]) -> None:
         for out in outcomes:
             if out.y is None:
-                cost = float("nan")
+                cost = None
                 self.get_logger().warning(
                     f"period {out.period} incomplete: {out.received}/{self.config.n_samples} samples")
             else:
@@ -125,6 +139,7 @@ class LearnerNode(Node):
                 except LearnerError as exc:
                     self.get_logger().error(str(exc))
                     continue
+                self._save()
             self.pub_result.publish(record_to_msg("result", {
                 "period": out.period, "cost": cost, "complete": out.y is not None,
                 "samples": out.received}))
@@ -145,8 +160,14 @@ class LearnerNode(Node):
             self.get_logger().error(f"plan for period {plan.period} cannot be applied: {exc}")
             return
         self._done_plans.add(plan.period)
+        self._save()
         self.pub_ff.publish(feedforward_to_msg(
             Feedforward(plan.period, plan.error_bound, plan.phase.value, u)))
+
+
+    def _save(self) -> None:
+        if self.checkpoint:
+            self.learner.save(self.checkpoint, done_plans=sorted(self._done_plans)[-64:])
 
 
 def main(args: list[str] | None = None) -> int:

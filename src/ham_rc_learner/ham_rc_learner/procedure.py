@@ -132,20 +132,23 @@ class PeriodPlan:
 
 @dataclass(frozen=True)
 class PeriodResult:
-    """The learner's verdict on a finished period."""
+    """The learner's verdict on a finished period (cost None when it was incomplete)."""
 
     period: int
-    cost: float
+    cost: float | None
     complete: bool = True
 
 
 @dataclass(frozen=True)
 class PeriodReport:
-    """One row of ``periods.csv``: period, phase, cost, Δt (eq. 9) and t0."""
+    """One row of ``periods.csv``: period, phase, cost, Δt (eq. 9) and t0.
+
+    ``cost`` is None for a period whose buffer was incomplete (it was not learned from).
+    """
 
     period: int
     phase: Phase
-    cost: float
+    cost: float | None
     excess_time_s: float
     t0_s: float
 
@@ -169,7 +172,8 @@ class RepetitiveProcedure:
         self.frozen_at: int | None = None  # i_stp, as a period number
         self._awaiting_result = False
         self._requests: list[str] = []
-        self._costs: dict[int, float] = {}
+        self._costs: dict[int, float | None] = {}
+        self.fault: str | None = None
         self._phases: dict[int, Phase] = {}
         self._rests: dict[int, tuple[float, float]] = {}
         self._reports: list[PeriodReport] = []
@@ -186,8 +190,9 @@ class RepetitiveProcedure:
         self.stopped = True
 
     def resume(self) -> PeriodPlan | None:
-        """Resume after :meth:`stop`; return the plan to apply now if one is due."""
+        """Resume after :meth:`stop` or a fault; return the plan to apply now if one is due."""
         self.stopped = False
+        self.fault = None
         if self.current is None or self._awaiting_result or self.finished:
             return None
         return self._issue_next()
@@ -203,6 +208,25 @@ class RepetitiveProcedure:
     def unfreeze(self) -> None:
         """Resume learning at the next period from the input being replayed."""
         self._requests.append("unfreeze")
+
+    def on_fault(self, reason: str) -> None:
+        """A fault (divergence, rejected input, lost node): stop learning, keep what was learned.
+
+        No further plan is issued (the plant rests at ū = 0, held by its PD pre-feedback). The
+        last accepted input stays the base; :meth:`resume` then replays it with learning frozen
+        (``freeze_replay`` does not apply: after a fault only the last *accepted* input is safe).
+        A period whose result is still awaited is dropped.
+        """
+        self.fault = reason
+        self.stopped = True
+        if self._awaiting_result and self.current is not None:
+            self._awaiting_result = False
+            self._costs[self.current.period] = None
+            self._phases[self.current.period] = self.current.phase
+        base = self._accepted.period if self._accepted is not None else None
+        self._next = (Phase.FROZEN, Action.REPLAY if base is not None else Action.INITIAL, base, None)
+        self._requests.clear()
+        self.frozen_at = self.current.period if self.current is not None else None
 
     @property
     def is_frozen(self) -> bool:
@@ -223,14 +247,14 @@ class RepetitiveProcedure:
             raise ProcedureError(
                 f"result for period {result.period} unexpected (awaiting {expected})"
             )
-        if result.complete and not math.isfinite(result.cost):
+        if result.complete and (result.cost is None or not math.isfinite(result.cost)):
             raise ProcedureError(f"period {result.period}: cost is not finite ({result.cost!r})")
         self._awaiting_result = False
-        self._costs[plan.period] = result.cost
+        self._costs[plan.period] = result.cost if result.complete else None
         self._phases[plan.period] = plan.phase
         self._collect(plan.period)
-        self._last_cost = result.cost
         if result.complete:
+            self._last_cost = result.cost
             self._judge(plan, result.cost)
         else:
             # An incomplete period teaches nothing: the same step is repeated.

@@ -30,7 +30,8 @@ def write_periods_csv(path: Path, reports: Iterable[PeriodReport]) -> None:
         writer = csv.writer(fh)
         writer.writerow(PERIODS_HEADER)
         for r in reports:
-            writer.writerow([r.period, r.phase.value, repr(r.cost), repr(r.excess_time_s), repr(r.t0_s)])
+            cost = "" if r.cost is None else repr(r.cost)
+            writer.writerow([r.period, r.phase.value, cost, repr(r.excess_time_s), repr(r.t0_s)])
 
 
 def read_periods_csv(path: Path) -> list[PeriodReport]:
@@ -40,13 +41,14 @@ def read_periods_csv(path: Path) -> list[PeriodReport]:
     if not rows or tuple(rows[0]) != PERIODS_HEADER:
         raise ValueError(f"{path}: header must be {','.join(PERIODS_HEADER)}")
     return [
-        PeriodReport(int(r[0]), Phase(r[1]), float(r[2]), float(r[3]), float(r[4])) for r in rows[1:]
+        PeriodReport(int(r[0]), Phase(r[1]), float(r[2]) if r[2] else None, float(r[3]), float(r[4]))
+        for r in rows[1:]
     ]
 
 
 def summarize(reports: Sequence[PeriodReport], frozen_at: int | None, **extra: Any) -> dict[str, Any]:
     """Return the summary of an experiment: first and last base-or-frozen cost, freeze, count."""
-    judged = [r for r in reports if r.phase is not Phase.PERTURBED]
+    judged = [r for r in reports if r.phase is not Phase.PERTURBED and r.cost is not None]
     summary: dict[str, Any] = {
         "initial_cost": judged[0].cost if judged else None,
         "final_cost": judged[-1].cost if judged else None,
@@ -58,6 +60,9 @@ def summarize(reports: Sequence[PeriodReport], frozen_at: int | None, **extra: A
     last = [r.excess_time_s for r in reports[-10:]]
     if last:
         summary["excess_time_last10_s"] = {"min": min(last), "max": max(last)}
+    incomplete = [r.period for r in reports if r.cost is None]
+    if incomplete:
+        summary["incomplete_periods"] = incomplete
     summary.update(extra)
     return _finite_or_none(summary)
 

@@ -46,6 +46,7 @@ class RunOptions:
     timeout_s: float | None = None
     extra_ros_args: tuple[str, ...] = ()
     quiet: bool = False
+    resume: bool = False
 
 
 @dataclass
@@ -61,6 +62,7 @@ class _Progress:
     max_periods: int | None = None
     frozen_at: int | None = None
     state: str = "idle"
+    detail: str = ""
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -73,16 +75,31 @@ def _environment() -> dict[str, str]:
     return env
 
 
+def checkpoint_args(options: RunOptions) -> list[str]:
+    """Checkpoint files of learner and supervisor under ``OUT/checkpoints/``.
+
+    Without ``resume`` an existing checkpoint directory is moved aside (never deleted), so a
+    new run starts at Step 0; with ``resume`` the nodes restore from it and go on.
+    """
+    ckpt = options.out / "checkpoints"
+    if ckpt.exists() and not options.resume:
+        ckpt.rename(ckpt.with_name(f"checkpoints.{time.strftime('%Y%m%d-%H%M%S')}"))
+    ckpt.mkdir(parents=True, exist_ok=True)
+    return ["-p", f"learner:checkpoint_path:={ckpt / 'learner.pkl'}",
+            "-p", f"supervisor:state_path:={ckpt / 'supervisor.pkl'}"]
+
+
 def _start_children(options: RunOptions, env: dict[str, str]) -> list[_Child]:
     logs = options.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
+    state_args = checkpoint_args(options)
     children = []
     for name in options.nodes:
         args = [sys.executable, "-m", NODE_MODULES[name], "--ros-args",
                 "--params-file", str(options.config)]
         if options.sim_time:
             args += ["-p", "use_sim_time:=true"]
-        args += list(options.extra_ros_args)
+        args += state_args + list(options.extra_ros_args)
         log = (logs / f"{name}.log").open("wb")
         process = subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT,
                                    stdin=subprocess.DEVNULL, start_new_session=True)
@@ -145,6 +162,7 @@ def _listen(progress: _Progress, on_report: Callable[[PeriodReport], None], stop
             return
         with progress.lock:
             progress.state = f["state"]
+            progress.detail = f["detail"]
             progress.frozen_at = f["frozen_at"]
 
     node.create_subscription(DiagnosticStatus, names.PERIOD_REPORT, on_report_msg, qos.REPORTS)
@@ -160,7 +178,7 @@ def _listen(progress: _Progress, on_report: Callable[[PeriodReport], None], stop
         context.try_shutdown()
 
 
-def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport], None]) -> dict:
+def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport, int], None]) -> dict:
     """Run the experiment; return the summary. Raises RunError on failure."""
     options.out.mkdir(parents=True, exist_ok=True)
     env = _environment()
@@ -173,8 +191,9 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport], None
     def write(report: PeriodReport) -> None:
         with progress.lock:
             reports = [progress.reports[p] for p in sorted(progress.reports)]
+            total = progress.max_periods or 0
         write_periods_csv(options.out / "periods.csv", reports)
-        on_report(report)
+        on_report(report, total)
 
     listener = threading.Thread(target=_listen, args=(progress, write, stop, ready), daemon=True)
     listener.start()
@@ -190,7 +209,12 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport], None
             with progress.lock:
                 done = (progress.max_periods is not None
                         and len(progress.reports) >= progress.max_periods)
+                fault = progress.detail if progress.state == "fault" else None
             if done:
+                break
+            if fault is not None:
+                failure = f"supervisor fault: {fault} (the arm rests at ū = 0; last good input kept)"
+                time.sleep(0.5)  # let the last reports arrive
                 break
             if interrupted:
                 failure = "interrupted"

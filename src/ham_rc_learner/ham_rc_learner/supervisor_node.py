@@ -15,11 +15,15 @@ Services (std_srvs): ``~/start``, ``~/stop``, ``~/reset`` (Trigger), ``~/freeze`
 from __future__ import annotations
 
 import json
+import os
+import pickle
 import sys
+from pathlib import Path
 from dataclasses import replace
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
@@ -34,7 +38,7 @@ from ham_rc_learner.procedure import (
 )
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
-from ham_rc_msgs_py.params import params_for, validate_parameters, validate_value
+from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, validate_value
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
 
@@ -55,6 +59,10 @@ class SupervisorNode(Node):
         values = validate_parameters(declare_schema_parameters(self, params), params)
         self.config = ExperimentConfig(values)
         self.procedure = RepetitiveProcedure(self.config.procedure_settings())
+        self.state_path = values["state_path"]
+        self.state = "idle"
+        self.detail = ""
+        restored = self._restore()
         self.add_on_set_parameters_callback(schema_validator(params, self._check_settings))
         self.add_post_set_parameters_callback(self._apply_settings)
 
@@ -68,10 +76,10 @@ class SupervisorNode(Node):
         self.create_service(Trigger, names.SRV_RESET, self._srv_reset)
         self.create_service(SetBool, names.SRV_FREEZE, self._srv_freeze)
         self.create_service(Trigger, names.SRV_STATUS, self._srv_status)
-        self.state = "idle"
-        self.detail = ""
+        self._peers_seen: set[str] = set()
+        self.create_timer(0.5, self._watch_peers, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_state()
-        if values["autostart"]:
+        if values["autostart"] and not restored:
             self._start()
 
     # -- parameters -----------------------------------------------------------------------
@@ -100,10 +108,16 @@ class SupervisorNode(Node):
         if self.procedure.current is None:
             self._send(self.procedure.start())
             self._set_state("running", "")
+            self._save()
             return "started at period 1"
+        if self.procedure.finished:
+            return "finished: nothing to start (reset first)"
         if self.procedure.stopped:
+            was_fault = self.procedure.fault is not None
             plan = self.procedure.resume()
-            self._set_state("running", "")
+            self._set_state("frozen" if was_fault else "running", "replaying the last good input"
+                            if was_fault else "")
+            self._save()
             if plan is not None:
                 self._send(plan)
                 return f"resumed at period {plan.period}"
@@ -125,6 +139,7 @@ class SupervisorNode(Node):
             return
         if not f["complete"]:
             self.get_logger().warning(f"period {f['period']} incomplete ({f['samples']} samples): repeated")
+        self._save()
         if plan is not None:
             self._send(plan)
         self._flush_reports()
@@ -133,6 +148,10 @@ class SupervisorNode(Node):
         try:
             kind, f = record_from_msg(msg)
         except MessageError:
+            return
+        if kind == "watchdog" or (kind == "input_rejected" and "clipped" not in f["reason"]):
+            if self.state not in ("fault", "finished") and self.procedure.current is not None:
+                self._fault(f"plant {kind}: {f['reason']}")
             return
         if kind != "rest_ended" or f["period"] is None:
             return
@@ -143,7 +162,63 @@ class SupervisorNode(Node):
         except ProcedureError as exc:
             self.get_logger().warning(f"rest event ignored: {exc}")
             return
+        self._save()
         self._flush_reports()
+
+    def _fault(self, reason: str) -> None:
+        """Stop learning, keep the last accepted input, say so on the state topic."""
+        self.procedure.on_fault(reason)
+        self.get_logger().error(f"fault: {reason}; learning stopped, ū = 0, last good input kept "
+                                "(call start to replay it)")
+        self._set_state("fault", reason)
+        self._flush_reports()
+        self._save()
+
+    def _watch_peers(self) -> None:
+        """Notice a learner or plant that has gone (e.g. killed) and say so; note its return."""
+        peers = {"learner": names.PERIOD_RESULT, "plant": names.PLANT_EVENTS}
+        lost = []
+        for peer, topic in peers.items():
+            if self.count_publishers(topic) > 0:
+                self._peers_seen.add(peer)
+            elif peer in self._peers_seen:
+                lost.append(peer)
+        if lost and self.state in ("running", "frozen"):
+            self._set_state("degraded", f"{', '.join(lost)} lost: the plant rests at ū = 0 "
+                            "after its current period")
+            self.get_logger().error(self.detail)
+        elif not lost and self.state == "degraded":
+            self.get_logger().info("all peers back")
+            self._set_state("frozen" if self.procedure.is_frozen else "running", "")
+
+    def _save(self) -> None:
+        if not self.state_path:
+            return
+        path = Path(self.state_path)
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("wb") as fh:
+            pickle.dump({"procedure": self.procedure, "state": self.state, "detail": self.detail},
+                        fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+
+    def _restore(self) -> bool:
+        if not (self.state_path and Path(self.state_path).exists()):
+            return False
+        try:
+            with Path(self.state_path).open("rb") as fh:
+                saved = pickle.load(fh)
+            procedure = saved["procedure"]
+        except Exception as exc:  # noqa: BLE001 - any unreadable file: refuse, keep it
+            raise ConfigError(f"state_path: cannot restore {self.state_path} ({exc!r}); "
+                              "move it away to start afresh") from None
+        procedure.update_settings()  # the file's settings, re-validated
+        self.procedure = procedure
+        self.state, self.detail = saved["state"], saved["detail"]
+        current = procedure.current.period if procedure.current else 0
+        self.get_logger().info(f"resumed from {self.state_path} at period {current} ({self.state})")
+        return True
 
     def _flush_reports(self) -> None:
         total = self.procedure.settings.max_periods
@@ -158,8 +233,9 @@ class SupervisorNode(Node):
         self.pub_report.publish(record_to_msg("report", {
             "period": r.period, "phase": r.phase, "cost": r.cost, "excess_time_s": r.excess_time_s,
             "t0_s": r.t0_s, "max_periods": total}))
+        cost = "incomplete" if r.cost is None else f"{r.cost:.6g}"
         self.get_logger().info(
-            f"period {r.period}/{total} {r.phase.value} cost {r.cost:.6g} Δt {r.excess_time_s:.3f} s")
+            f"period {r.period}/{total} {r.phase.value} cost {cost} Δt {r.excess_time_s:.3f} s")
 
     def _set_state(self, state: str, detail: str) -> None:
         self.state, self.detail = state, detail
@@ -179,12 +255,14 @@ class SupervisorNode(Node):
 
     def _srv_stop(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.procedure.stop()
+        self._save()
         self._set_state("stopped", "no new period after the current one")
         response.success, response.message = True, "stopping after the current period"
         return response
 
     def _srv_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.procedure.reset()
+        self._save()
         response.success, response.message = True, "back to Step 0 at the next period"
         return response
 
@@ -197,6 +275,7 @@ class SupervisorNode(Node):
             if self.state == "frozen":
                 self._set_state("running", "")
             response.message = "learning resumes from the next period"
+        self._save()
         response.success = True
         return response
 
@@ -208,7 +287,7 @@ class SupervisorNode(Node):
             "state": self.state, "detail": self.detail,
             "period": p.current.period if p.current else 0,
             "phase": p.current.phase.value if p.current else None,
-            "frozen_at": p.frozen_at, "max_periods": p.settings.max_periods,
+            "frozen_at": p.frozen_at, "max_periods": p.settings.max_periods, "fault": p.fault,
             "gain": p.settings.gain, "error_bound": p.settings.error_bound,
             "last_report": None if last is None else {
                 "period": last.period, "phase": last.phase.value, "cost": last.cost,

@@ -117,6 +117,10 @@ def _opt_int(text: str) -> int | None:
     return None if text == "" else int(text)
 
 
+def _opt_float(text: str) -> float | None:
+    return None if text == "" else float(text)
+
+
 def _bool(text: str) -> bool:
     if text not in ("true", "false"):
         raise ValueError(f"not a boolean: {text!r}")
@@ -127,8 +131,8 @@ def _bool(text: str) -> bool:
 RECORD_FIELDS: dict[str, dict[str, Any]] = {
     "plan": {"period": int, "phase": str, "action": str, "base": _opt_int,
              "perturbed": _opt_int, "gain": float, "epsilon": float, "error_bound": float},
-    "result": {"period": int, "cost": float, "complete": _bool, "samples": int},
-    "report": {"period": int, "phase": str, "cost": float, "excess_time_s": float,
+    "result": {"period": int, "cost": _opt_float, "complete": _bool, "samples": int},
+    "report": {"period": int, "phase": str, "cost": _opt_float, "excess_time_s": float,
                "t0_s": float, "max_periods": int},
     "period_started": {"period": int, "start_sample": int, "epoch_ns": int, "rate_hz": float,
                        "n_samples": int},
@@ -136,6 +140,7 @@ RECORD_FIELDS: dict[str, dict[str, Any]] = {
                    "epoch_ns": int, "rate_hz": float},
     "state": {"state": str, "period": int, "frozen_at": _opt_int, "detail": str},
     "input_rejected": {"period": int, "reason": str},
+    "watchdog": {"period": _opt_int, "sample": int, "reason": str},
 }
 
 

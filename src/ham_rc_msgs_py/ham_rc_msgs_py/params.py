@@ -27,6 +27,7 @@ __all__ = [
     "validate_value",
     "validate_parameters",
     "read_parameter_file",
+    "parse_parameter_text",
     "merge_sections",
 ]
 
@@ -106,6 +107,14 @@ SCHEMA: tuple[Param, ...] = (
        owner="plant", lower=1),
     _P("sim_time_consumers", "str[]", ["learner"],
        "sim time: nodes whose sample acks the plant waits for (flow control)", owner="plant"),
+    _P("max_rest_s", "float", 30.0, "watchdog: longest rest waited for ‖x‖ < b before a fault [s]",
+       owner="plant", lower=0.0, lower_open=True),
+    _P("max_position", "float", 3.0, "watchdog: |θ_j| beyond this aborts the period (ū = 0) [rad]",
+       owner="plant", lower=0.0, lower_open=True),
+    _P("max_velocity", "float", 20.0, "watchdog: |θ̇_j| beyond this aborts the period (ū = 0) "
+       "[rad/s]", owner="plant", lower=0.0, lower_open=True),
+    _P("drop_samples", "float[]", [], "test hook: [first, count, ...] pairs of sample indices the "
+       "plant integrates but does not publish", owner="plant"),
     _P("clock_every", "int", 10, "sim time: publish /clock every this many samples", owner="plant",
        lower=1),
     _P("input_limit", "float[]", [500.0, 500.0],
@@ -113,6 +122,8 @@ SCHEMA: tuple[Param, ...] = (
        lower=0.0, lower_open=True),
     _P("input_policy", "str", "clip", "feed-forward beyond input_limit: clip (saturate) or "
        "refuse (play ū = 0 for that period)", owner="plant", choices=("clip", "refuse")),
+    _P("checkpoint_path", "str", "", "learner: file its memory is saved to after every update "
+       "and restored from at start ('' = none)", owner="learner"),
     # supervisor
     _P("gain", "float", None, "learning gain K of the update law", owner="supervisor",
        lower=0.0, lower_open=True, read_only=False),
@@ -134,10 +145,10 @@ SCHEMA: tuple[Param, ...] = (
        owner="supervisor", lower=0.0, lower_open=True, upper=0.999, read_only=False),
     _P("max_backoffs", "int", 3, "safeguarded rule: consecutive back-offs before freezing",
        owner="supervisor", lower=0, read_only=False),
+    _P("state_path", "str", "", "file the procedure's state is saved to after every event and "
+       "restored from at start ('' = none)", owner="supervisor"),
     _P("autostart", "bool", True, "start the experiment as soon as the node is up (else call "
        "the start service)", owner="supervisor"),
-    _P("max_rest_s", "float", 30.0, "longest rest waited for ‖x‖ < b before giving up [s]",
-       owner="supervisor", lower=0.0, lower_open=True, read_only=False),
 )
 _BY_NAME = {p.name: p for p in SCHEMA}
 
@@ -207,13 +218,24 @@ def read_parameter_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """
     path = Path(path)
     try:
-        tree = yaml.safe_load(path.read_text())
+        text = path.read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    return parse_parameter_text(text, str(path))
+
+
+def parse_parameter_text(text: str, source: str = "<text>") -> dict[str, dict[str, Any]]:
+    """Parse the text of a ROS 2 parameter file into ``{section: {dotted.name: value}}``.
+
+    ``source`` names the text in error messages (a path, or e.g. a bag's custom data key).
+    Raises ConfigError if it is not a mapping of node sections with ``ros__parameters``.
+    """
+    try:
+        tree = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        raise ConfigError(f"{source}: not valid YAML ({exc})") from None
     if not isinstance(tree, dict):
-        raise ConfigError(f"{path}: a ROS parameter file is a mapping of node names")
+        raise ConfigError(f"{source}: a ROS parameter file is a mapping of node names")
     sections: dict[str, dict[str, Any]] = {}
     for node, body in tree.items():
         if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
@@ -285,3 +307,21 @@ def schema_markdown() -> str:
         rows.append(f"| `{p.name}` | {node} | {p.kind} | {default} | {tunable} | "
                     f"{p.description.replace('|', '/')} |")
     return "\n".join(rows)
+
+
+def update_readme(path: str | Path) -> bool:
+    """Rewrite the table between the README's parameter markers; return True if it changed."""
+    path = Path(path)
+    text = path.read_text()
+    begin, end = "<!-- parameters:begin -->\n", "\n<!-- parameters:end -->"
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    new = head + begin + schema_markdown() + end + tail
+    path.write_text(new)
+    return new != text
+
+
+if __name__ == "__main__":  # python -m ham_rc_msgs_py.params README.md
+    import sys
+
+    print("updated" if update_readme(sys.argv[1]) else "unchanged")

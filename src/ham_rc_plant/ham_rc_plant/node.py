@@ -70,10 +70,15 @@ class PlantNode(Node):
             n_samples,
             input_limit=tuple(v["input_limit"]),
             input_policy=v["input_policy"],
+            max_position=v["max_position"],
+            max_velocity=v["max_velocity"],
+            max_rest_samples=int(v["max_rest_s"] * self.rate_hz),
         )
+        self._drops = _drop_ranges(v["drop_samples"])
         self.epoch_ns = 0 if self.sim_time else self.get_clock().now().nanoseconds
         self._lock = threading.Condition()
         self._acks: dict[str, int] = {}
+        self._absent: set[str] = set()
         self._stop = threading.Event()
 
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
@@ -115,6 +120,10 @@ class PlantNode(Node):
 
     def _on_ack(self, consumer: str, msg: UInt64) -> None:
         with self._lock:
+            if consumer in self._absent:  # back after a restart: counted from now on
+                self._absent.discard(consumer)
+                self.get_logger().info(f"{consumer} is back")
+                self._acks[consumer] = max(int(msg.data), self.player.plant.index)
             self._acks[consumer] = max(self._acks.get(consumer, 0), int(msg.data))
             self._lock.notify_all()
 
@@ -150,20 +159,42 @@ class PlantNode(Node):
                 return
             n = sample.index
             if self.consumers:
-                while not self._stop.is_set() and min(self._acks.values()) + qos.SIM_TIME_WINDOW <= n:
-                    self._lock.wait(0.05)
+                self._flow_control(n)
             events = self._drain()
         for kind, fields in events:
+            if kind == "watchdog":
+                self.get_logger().error(f"watchdog: {fields['reason']}")
             self._publish_event(kind, fields)
         stamp_ns = sample_stamp_ns(n, self.epoch_ns, self.rate_hz)
         if self.pub_clock is not None and n % self.clock_every == 0:
             self.pub_clock.publish(Clock(clock=time_msg(stamp_ns)))
-        self.pub_js.publish(
-            joint_state_msg(stamp_ns, self.joint_names, sample.position, sample.velocity, sample.effort))
+        if not any(first <= n < first + count for first, count in self._drops):
+            self.pub_js.publish(joint_state_msg(
+                stamp_ns, self.joint_names, sample.position, sample.velocity, sample.effort))
         with self._lock:
             self.player.advance()
         if self.clock_rt is not None:
             self.clock_rt.wait_next()
+
+    def _flow_control(self, n: int) -> None:
+        """Sim time: wait (lock held) until every present consumer has acked up to n − window.
+
+        A consumer whose ack publisher has gone (it died) is not waited for, so the plant keeps
+        the arm safe and the others going; when it comes back it is counted from sample n on.
+        """
+        window = qos.SIM_TIME_WINDOW
+        while not self._stop.is_set():
+            behind = [c for c in self.consumers if self._acks.get(c, 0) + window <= n]
+            if not behind:
+                return
+            for c in behind:
+                present = self.count_publishers(names.ack_topic(c)) > 0
+                if not present and c not in self._absent:
+                    self._absent.add(c)
+                    self.get_logger().warning(f"{c} is gone: not waiting for its acks")
+            if all(c in self._absent for c in behind):
+                return
+            self._lock.wait(0.05)
 
     def _drain(self) -> list[tuple[str, dict[str, Any]]]:
         events, self.player.outbox = self.player.outbox, []
@@ -188,6 +219,12 @@ class PlantNode(Node):
         path = self.get_parameter("timing_report").value
         if path and self.clock_rt is not None and (stats := self.clock_rt.stats()) is not None:
             Path(path).write_text(json.dumps(stats.__dict__, indent=2) + "\n")
+
+
+def _drop_ranges(values: list[float]) -> list[tuple[int, int]]:
+    if len(values) % 2:
+        raise ConfigError(f"drop_samples: needs [first, count] pairs, got {values!r}")
+    return [(int(values[i]), int(values[i + 1])) for i in range(0, len(values), 2)]
 
 
 def _doc(text: str):

@@ -3,7 +3,13 @@
 :class:`PeriodPlayer` is the plant node's logic without ROS: it keeps the commands offered for
 coming periods, starts the next one at the first sample after the rest condition ‖x‖ < b
 (eq. 8) holds, plays its ū sample by sample, applies ū ≡ 0 outside periods, and queues the
-events the node publishes (``period_started``, ``rest_ended``, ``input_rejected``).
+events the node publishes (``period_started``, ``rest_ended``, ``input_rejected``,
+``watchdog``).
+
+Watchdog: if a joint angle or velocity leaves ``±max_position`` / ``±max_velocity`` during a
+period, the period is aborted at once (ū ≡ 0 from that sample, the PD pre-feedback holds the
+arm), every queued command is dropped, and commands for periods up to the highest one seen are
+refused from then on; a rest longer than ``max_rest_samples`` is reported once.
 
 Sample ``n`` is the state at ``n / rate`` with ``ū_n`` held over ``[n, n + 1)``; a period that
 starts at sample ``s`` plays ``ū_0 … ū_{N−1}`` at samples ``s … s + N − 1`` and ends at
@@ -48,6 +54,9 @@ class PeriodPlayer:
     n_samples: int
     input_limit: tuple[float, float] = (math.inf, math.inf)
     input_policy: str = "clip"
+    max_position: float = math.inf
+    max_velocity: float = math.inf
+    max_rest_samples: int | None = None
     outbox: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -61,6 +70,9 @@ class PeriodPlayer:
         self.bound: float | None = None  # None before period 1: Step 0 starts at once
         self.ready = True
         self._limit = np.asarray(self.input_limit, dtype=float)
+        self.refuse_up_to = 0  # after a watchdog trip: periods <= this are refused
+        self.highest_offered = 0
+        self._rest_reported = False
 
     # -- commands --------------------------------------------------------------------------
     @property
@@ -70,6 +82,9 @@ class PeriodPlayer:
     def offer(self, command: Command) -> bool:
         """Take the command of a coming period; refuse (and report) a bad or stale one."""
         reason = self._check(command)
+        self.highest_offered = max(self.highest_offered, command.period)
+        if reason is None and command.period <= self.refuse_up_to:
+            reason = f"period {command.period} was planned before the watchdog tripped"
         if reason is None and self.input_policy == "refuse" and np.any(np.abs(command.u) > self._limit):
             reason = f"|ū| exceeds input_limit {self._limit.tolist()} (policy refuse)"
         if reason is not None:
@@ -107,9 +122,17 @@ class PeriodPlayer:
         if self.playing is None:
             if not self.ready and self.plant.norm() < self.bound:
                 self.ready = True
+                self._rest_reported = False
                 self.outbox.append(("rest_ended", {
                     "period": self.last_period, "start_sample": self.last_start,
                     "end_sample": self.last_end, "ready_sample": self.plant.index}))
+            elif (not self.ready and not self._rest_reported and self.max_rest_samples is not None
+                  and self.plant.index - self.last_end > self.max_rest_samples):
+                self._rest_reported = True
+                self.outbox.append(("watchdog", {
+                    "period": self.last_period, "sample": self.plant.index,
+                    "reason": f"‖x‖ not below b = {self.bound:g} within "
+                              f"{self.max_rest_samples / self.plant.rate_hz:g} s of rest"}))
             if self.ready:
                 command = self._take_next()
                 if command is not None:
@@ -135,13 +158,35 @@ class PeriodPlayer:
         p = self.playing
         if p is not None:
             p.k += 1
-            if p.k == self.n_samples:
-                self.last_period = p.command.period
-                self.last_start = p.start
-                self.last_end = self.plant.index
-                self.bound = p.command.error_bound
-                self.ready = False
-                self.playing = None
+            reason = self._limits_exceeded()
+            if reason is not None:
+                self._trip(p, reason)
+            elif p.k == self.n_samples:
+                self._close(p)
+
+    def _limits_exceeded(self) -> str | None:
+        q, v = self.plant.position, self.plant.velocity
+        if max(abs(q[0]), abs(q[1])) > self.max_position:
+            return f"|θ| = {max(abs(q[0]), abs(q[1])):.3g} rad beyond max_position {self.max_position:g}"
+        if max(abs(v[0]), abs(v[1])) > self.max_velocity:
+            return f"|θ̇| = {max(abs(v[0]), abs(v[1])):.3g} rad/s beyond max_velocity {self.max_velocity:g}"
+        return None
+
+    def _trip(self, p: _Playing, reason: str) -> None:
+        """Abort the period: ū ≡ 0 from now on, drop what is queued, refuse what was planned."""
+        self.outbox.append(("watchdog", {"period": p.command.period, "sample": self.plant.index,
+                                         "reason": f"period aborted: {reason}"}))
+        self.refuse_up_to = max(self.highest_offered, p.command.period)
+        self.pending.clear()
+        self._close(p)
+
+    def _close(self, p: _Playing) -> None:
+        self.last_period = p.command.period
+        self.last_start = p.start
+        self.last_end = self.plant.index
+        self.bound = p.command.error_bound
+        self.ready = False
+        self.playing = None
 
     def _take_next(self) -> Command | None:
         if not self.pending:
