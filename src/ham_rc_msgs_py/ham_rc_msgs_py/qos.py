@@ -17,39 +17,15 @@ __all__ = ["SAMPLES", "CONTROL", "REPORTS", "LATCHED", "ACKS", "CLOCK", "SIM_TIM
 #: In sim time, the plant waits for every consumer's ack before running this far ahead.
 SIM_TIME_WINDOW = 500
 
-SAMPLES = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=4 * SIM_TIME_WINDOW,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-CONTROL = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=16,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-REPORTS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10_000,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
-ACKS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=16,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
-CLOCK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+
+def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+
+
+SAMPLES = _reliable(4 * SIM_TIME_WINDOW, DurabilityPolicy.VOLATILE)
+CONTROL = _reliable(16, DurabilityPolicy.TRANSIENT_LOCAL)
+REPORTS = _reliable(10_000, DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = _reliable(1, DurabilityPolicy.TRANSIENT_LOCAL)
+ACKS = _reliable(16, DurabilityPolicy.VOLATILE)
+CLOCK = _reliable(100, DurabilityPolicy.VOLATILE)
