@@ -18,11 +18,17 @@ plant:
     kp: [100.0, 100.0]
     kd: [45.0, 17.0]
     initial_position: [0.0, 0.0]
+    # With ε = 1 the perturbed periods of §4.2 are violent: |ū| up to 1000 N m, the arm swings
+    # to 6.2 rad and 37 rad/s. Saturation and watchdog limits are set above that, so the paper's
+    # law runs unclipped; on a real arm use a smaller epsilon instead.
+    input_limit: [1500.0, 1500.0]
+    max_position: 8.0
+    max_velocity: 50.0
 supervisor:
   ros__parameters:
-    gain: 3.0
+    gain: 5.0
     epsilon: 1.0
-    error_bound: 0.02
+    error_bound: 0.01
     max_periods: 100
     stop_rule: paper
     freeze_replay: stopped

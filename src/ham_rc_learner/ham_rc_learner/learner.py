@@ -81,7 +81,7 @@ class ReversalLearner:
 
     def record(self, period: int, y: np.ndarray) -> float:
         """Store the output buffer of ``period`` and return its cost Γ(y, ū)."""
-        y = np.asarray(y, dtype=float)
+        y = np.array(y, dtype=float)  # a copy: the caller may reuse its buffer
         if y.shape != (self.n_samples, 2):
             raise LearnerError(
                 f"period {period}: output buffer has shape {y.shape}, expected {(self.n_samples, 2)}"

@@ -1,9 +1,13 @@
-"""The offline twin: a whole experiment in one process, on the same core as the ROS run.
+"""The offline twin: a whole experiment in one process, on the same code as the ROS run.
 
-Event order is the one the distributed run produces: the plant plays period n, the learner
-records its output and reports the cost, the procedure plans period n + 1, the plant rests
-(ū ≡ 0) until ‖x‖ < b (eq. 8), which closes period n's report with Δt (eq. 9), and period
-n + 1 starts at that very sample.
+The plant is driven by the plant node's own :class:`~ham_rc_plant.player.PeriodPlayer`
+(sample-exact periods, rest condition ‖x‖ < b, input saturation, watchdog), the learner by
+the learner node's :class:`~ham_rc_learner.learner.ReversalLearner` and the procedure by the
+supervisor's :class:`~ham_rc_learner.procedure.RepetitiveProcedure`. Events happen in the
+order the distributed sim-time run produces them: the player plays period n; its output buffer
+gives the cost; the procedure plans period n + 1, whose input is queued at once; the plant
+rests (ū ≡ 0) until ‖x‖ < b, which closes period n's report with Δt (eq. 9); period n + 1
+starts at that very sample.
 """
 
 from __future__ import annotations
@@ -16,29 +20,32 @@ import numpy as np
 
 from ham_rc_learner.config import ExperimentConfig
 from ham_rc_learner.learner import ReversalLearner
-from ham_rc_learner.procedure import PeriodReport, PeriodResult, RepetitiveProcedure
+from ham_rc_learner.procedure import PeriodPlan, PeriodReport, PeriodResult, RepetitiveProcedure
 from ham_rc_learner.results import summarize, write_periods_csv, write_summary, write_trajectories
+from ham_rc_plant.factory import player_from_parameters
+from ham_rc_plant.player import Command
 
 __all__ = ["RestTimeout", "ExperimentResult", "simulate", "write_results"]
 
 
 class RestTimeout(RuntimeError):
-    """The state did not return within b after a period in the allowed rest time."""
+    """The experiment stopped on a fault (watchdog, rest too long, refused input)."""
 
 
 @dataclass
 class ExperimentResult:
-    """Reports per period, the freeze period, and the per-period signals."""
+    """Reports per period, the freeze period, the per-period signals and any fault."""
 
     config: ExperimentConfig
     reports: list[PeriodReport] = field(default_factory=list)
     frozen_at: int | None = None
     outputs: dict[int, np.ndarray] = field(default_factory=dict)
     inputs: dict[int, np.ndarray] = field(default_factory=dict)
+    fault: str | None = None
 
     def summary(self) -> dict:
         return summarize(self.reports, self.frozen_at, mode=self.config.mode,
-                         config=self.config.source, runner="simulate")
+                         config=self.config.source, runner="simulate", fault=self.fault)
 
 
 def simulate(
@@ -46,36 +53,56 @@ def simulate(
     on_report: Callable[[PeriodReport], None] | None = None,
     keep_signals: bool = True,
 ) -> ExperimentResult:
-    """Run the experiment of ``config`` to its end and return the reports."""
-    plant = config.plant()
-    learner = ReversalLearner(config.cost(), config.n_samples)
+    """Run the experiment of ``config`` to its end (or to a fault) and return the reports."""
+    n = config.n_samples
+    player = player_from_parameters(config.values, n)
+    plant = player.plant
+    learner = ReversalLearner(config.cost(), n)
     procedure = RepetitiveProcedure(config.procedure_settings())
     result = ExperimentResult(config)
     rate = config.rate_hz
-    max_rest = config.max_rest_samples()
-    plan = procedure.start()
-    while plan is not None:
-        u = learner.input_for(plan)
-        t0 = plant.time
-        y = plant.run(u)
-        end = plant.time
-        if keep_signals:
-            result.outputs[plan.period] = y
-            result.inputs[plan.period] = u
-        cost = learner.record(plan.period, y)
-        next_plan = procedure.on_period_result(PeriodResult(plan.period, cost, True))
-        waited = plant.rest_until(plan.error_bound, max_rest)
-        if waited is None:
-            raise RestTimeout(
-                f"period {plan.period}: ‖x‖ did not fall below b = {plan.error_bound} "
-                f"within {max_rest / rate:g} s"
-            )
-        procedure.on_rest(plan.period, t0, end, plant.time)
+
+    def offer(plan: PeriodPlan | None) -> None:
+        if plan is not None:
+            u = learner.input_for(plan)
+            if keep_signals:
+                result.inputs[plan.period] = u
+            player.offer(Command(plan.period, plan.error_bound, u))
+
+    offer(procedure.start())
+    y = np.empty((n, 2))
+    playing: int | None = None
+    k = 0
+    while True:
+        due = player.tick(wait_for_command=True)
+        for kind, f in player.outbox:
+            if kind == "period_started":
+                playing, k = f["period"], 0
+            elif kind == "rest_ended":
+                procedure.on_rest(f["period"], f["start_sample"] / rate, f["end_sample"] / rate,
+                                  f["ready_sample"] / rate)
+            elif kind == "watchdog" or (kind == "input_rejected" and "clipped" not in f["reason"]):
+                result.fault = f["reason"]
+                procedure.on_fault(f["reason"])
+        player.outbox.clear()
         for report in procedure.pop_reports():
             result.reports.append(report)
             if on_report is not None:
                 on_report(report)
-        plan = next_plan
+        if result.fault is not None or not due:
+            break  # a fault, or the rest after the last period is over and nothing is queued
+        if playing is not None:
+            y[k] = plant.position
+            k += 1
+        player.advance()
+        if playing is not None and player.playing is None:  # the period just ended
+            if k == n:
+                done = y.copy()
+                if keep_signals:
+                    result.outputs[playing] = done
+                cost = learner.record(playing, done)
+                offer(procedure.on_period_result(PeriodResult(playing, cost, True)))
+            playing = None
     result.frozen_at = procedure.frozen_at
     return result
 

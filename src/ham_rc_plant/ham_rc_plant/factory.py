@@ -5,9 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 from ham_rc_plant.arm import ArmParameters, ClosedLoopArm, PDPreFeedback
+from ham_rc_plant.player import PeriodPlayer
 from ham_rc_plant.simulator import SampledPlant
 
-__all__ = ["closed_loop_from_parameters", "plant_from_parameters"]
+__all__ = ["closed_loop_from_parameters", "plant_from_parameters", "player_from_parameters"]
 
 
 def closed_loop_from_parameters(values: dict[str, Any]) -> ClosedLoopArm:
@@ -25,4 +26,17 @@ def plant_from_parameters(values: dict[str, Any]) -> SampledPlant:
         values["rate_hz"],
         tuple(values["initial_position"]),
         values["substeps"],
+    )
+
+
+def player_from_parameters(values: dict[str, Any], n_samples: int) -> PeriodPlayer:
+    """Return the period player of the plant node (saturation, watchdog) on a fresh plant."""
+    return PeriodPlayer(
+        plant_from_parameters(values),
+        n_samples,
+        input_limit=tuple(values["input_limit"]),
+        input_policy=values["input_policy"],
+        max_position=values["max_position"],
+        max_velocity=values["max_velocity"],
+        max_rest_samples=int(values["max_rest_s"] * values["rate_hz"]),
     )

@@ -43,8 +43,8 @@ from ham_rc_msgs_py.conversions import (
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
-from ham_rc_plant.factory import plant_from_parameters
-from ham_rc_plant.player import Command, PeriodPlayer
+from ham_rc_plant.factory import player_from_parameters
+from ham_rc_plant.player import Command
 from ham_rc_plant.realtime import DeadlineClock
 
 __all__ = ["PlantNode", "main"]
@@ -65,15 +65,7 @@ class PlantNode(Node):
         self.rate_hz = float(v["rate_hz"])
         self.joint_names = list(v["joint_names"])
         n_samples = _samples(v["period_s"], self.rate_hz)
-        self.player = PeriodPlayer(
-            plant_from_parameters(v),
-            n_samples,
-            input_limit=tuple(v["input_limit"]),
-            input_policy=v["input_policy"],
-            max_position=v["max_position"],
-            max_velocity=v["max_velocity"],
-            max_rest_samples=int(v["max_rest_s"] * self.rate_hz),
-        )
+        self.player = player_from_parameters(v, n_samples)
         self._drops = _drop_ranges(v["drop_samples"])
         self.epoch_ns = 0 if self.sim_time else self.get_clock().now().nanoseconds
         self._lock = threading.Condition()
@@ -150,13 +142,14 @@ class PlantNode(Node):
 
     def _one_sample(self) -> None:
         with self._lock:
-            sample = self.player.tick(wait_for_command=self.sim_time)
-            while sample is None and not self._stop.is_set():
+            due = self.player.tick(wait_for_command=self.sim_time)
+            while not due and not self._stop.is_set():
                 self._publish_events_locked()
                 self._lock.wait(0.05)
-                sample = self.player.tick(wait_for_command=True)
-            if sample is None:
+                due = self.player.tick(wait_for_command=True)
+            if not due:
                 return
+            sample = self.player.sample()
             n = sample.index
             if self.consumers:
                 self._flow_control(n)

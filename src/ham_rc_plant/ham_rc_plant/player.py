@@ -43,6 +43,10 @@ class _Playing:
     command: Command
     start: int
     k: int = 0
+    rows: list = field(default_factory=list)  # ū as Python floats: the hot path indexes it
+
+    def __post_init__(self) -> None:
+        self.rows = [(float(a), float(b)) for a, b in self.command.u]
 
 
 @dataclass
@@ -112,10 +116,10 @@ class PeriodPlayer:
         return None
 
     # -- samples ---------------------------------------------------------------------------
-    def tick(self, wait_for_command: bool) -> PlantSample | None:
-        """Prepare the current sample: maybe end a rest or start a period; return the sample.
+    def tick(self, wait_for_command: bool) -> bool:
+        """Prepare the current sample: maybe end a rest or start a period; True if it is due.
 
-        Returns None (and changes nothing but the events) when the rest is over, no command
+        Returns False (and changes nothing but the events) when the rest is over, no command
         for the next period is there and ``wait_for_command`` is set: in sim time the plant
         then waits, so the next period starts exactly at τ. In real time it rests on.
         """
@@ -141,15 +145,18 @@ class PeriodPlayer:
                         "period": command.period, "start_sample": self.plant.index,
                         "n_samples": self.n_samples}))
                 elif wait_for_command:
-                    return None
+                    return False
+        return True
+
+    def sample(self) -> PlantSample:
+        """Return the current sample (state and the torque its ū produces)."""
         return self.plant.sample(self.current_input())
 
     def current_input(self) -> tuple[float, float]:
         """Return the ū held over the current sample (zero outside periods)."""
         if self.playing is None:
             return (0.0, 0.0)
-        u = self.playing.command.u[self.playing.k]
-        return (float(u[0]), float(u[1]))
+        return self.playing.rows[self.playing.k]
 
     def advance(self) -> None:
         """Integrate over the current sample with its ū; close the period at its end."""
@@ -165,7 +172,12 @@ class PeriodPlayer:
                 self._close(p)
 
     def _limits_exceeded(self) -> str | None:
-        q, v = self.plant.position, self.plant.velocity
+        q = self.plant.position
+        if abs(q[0]) <= self.max_position and abs(q[1]) <= self.max_position:
+            v = self.plant.velocity
+            if abs(v[0]) <= self.max_velocity and abs(v[1]) <= self.max_velocity:
+                return None
+        v = self.plant.velocity
         if max(abs(q[0]), abs(q[1])) > self.max_position:
             return f"|θ| = {max(abs(q[0]), abs(q[1])):.3g} rad beyond max_position {self.max_position:g}"
         if max(abs(v[0]), abs(v[1])) > self.max_velocity:

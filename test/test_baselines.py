@@ -1,0 +1,94 @@
+"""The Arimoto-type PD learning law of ham_rc_learner.baselines, in the repetitive framework."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ham_rc_learner.baselines import ArimotoGains, arimoto_update, simulate_arimoto
+from ham_rc_learner.config import config_from_parameters, load_config
+from ham_rc_learner.procedure import Phase
+
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+RATE = 1000.0
+
+
+def _tracking(**overrides: object):
+    base = load_config(CONFIG_DIR / "tracking.yaml")
+    return config_from_parameters({**base.values, **overrides}, base.source)
+
+
+def test_update_is_u_plus_pd_of_the_error_one_sample_ahead() -> None:
+    n = 50
+    t = np.arange(n) / RATE
+    u = np.column_stack([np.ones(n), -np.ones(n)])
+    reference = np.column_stack([3.0 * t, t**2])
+    y = np.zeros((n, 2))
+    gains = ArimotoGains(proportional=(2.0, 5.0), derivative=(0.5, 0.1), lead=1)
+    out = arimoto_update(u, y, reference, RATE, gains)
+    ahead = np.minimum(np.arange(n) + 1, n - 1)
+    # e = y_d − y; ė of a ramp is exact, and central differences are exact on t² inside
+    e1, e2 = 3.0 * t[ahead], t[ahead] ** 2
+    np.testing.assert_allclose(out[:, 0], 1.0 + 2.0 * e1 + 0.5 * 3.0, rtol=1e-12, atol=1e-12)
+    inside = ahead < n - 1
+    np.testing.assert_allclose(out[inside, 1], -1.0 + 5.0 * e2[inside] + 0.1 * 2.0 * t[ahead][inside],
+                               rtol=1e-9, atol=1e-12)
+    # past the end the last sample is held
+    np.testing.assert_array_equal(out[-1], out[-2])
+
+
+def test_update_without_lead_and_sign() -> None:
+    n = 20
+    y = np.full((n, 2), 0.25)
+    reference = np.zeros((n, 2))
+    out = arimoto_update(np.zeros((n, 2)), y, reference, RATE, ArimotoGains(4.0, 1.0, lead=0))
+    np.testing.assert_allclose(out, -1.0)  # y above y_d: the input is lowered
+
+
+def test_gains_are_validated() -> None:
+    with pytest.raises(ValueError):
+        ArimotoGains(-1.0, 0.0)
+    with pytest.raises(ValueError):
+        ArimotoGains(1.0, float("nan"))
+    with pytest.raises(ValueError):
+        ArimotoGains(1.0, 1.0, lead=-1)
+    with pytest.raises(ValueError):
+        simulate_arimoto(load_config(CONFIG_DIR / "optimal.yaml"), ArimotoGains(1.0, 1.0))
+
+
+def test_tracking_run_reduces_the_cost_with_the_twin_bookkeeping() -> None:
+    config = _tracking(max_periods=5)
+    result = simulate_arimoto(config, ArimotoGains(100.0, 20.0))
+    costs = [r.cost for r in result.reports]
+    assert [r.period for r in result.reports] == [1, 2, 3, 4, 5]
+    assert all(r.phase is Phase.BASE for r in result.reports)
+    assert all(b < a for a, b in zip(costs, costs[1:]))
+    assert costs[-1] < costs[0] / 100
+    assert result.frozen_at is None
+    for a, b in zip(result.reports, result.reports[1:]):
+        assert b.t0_s == pytest.approx(a.t0_s + config.period_s + a.excess_time_s, abs=1e-9)
+    # period 1 plays ū ≡ 0 from the initial rest, as in the twin
+    np.testing.assert_array_equal(result.inputs[1], 0.0)
+    assert costs[0] == pytest.approx(config.cost().value(result.outputs[1], result.inputs[1]))
+
+
+def test_cost_increase_freezes_and_replays_the_stopped_input() -> None:
+    gains = ArimotoGains(150.0, 40.0)  # too aggressive: the cost rises within a few periods
+    config = _tracking(max_periods=10)
+    frozen = simulate_arimoto(config, gains)
+    assert frozen.frozen_at is not None and frozen.frozen_at < 10
+    i_stp = frozen.frozen_at
+    costs = {r.period: r.cost for r in frozen.reports}
+    assert costs[i_stp] >= costs[i_stp - 1]
+    for r in frozen.reports:
+        assert r.phase is (Phase.FROZEN if r.period > i_stp else Phase.BASE)
+        if r.period > i_stp:
+            np.testing.assert_array_equal(frozen.inputs[r.period], frozen.inputs[i_stp])
+    free = simulate_arimoto(config, gains, freeze=False)
+    assert free.frozen_at is None
+    assert all(r.phase is Phase.BASE for r in free.reports)
+    # identical up to the stop, then learning goes on
+    assert [r.cost for r in free.reports[:i_stp]] == [costs[p] for p in range(1, i_stp + 1)]
+    assert not np.array_equal(free.inputs[i_stp + 1], frozen.inputs[i_stp + 1])
