@@ -67,7 +67,7 @@ def _run(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from None
     options = RunOptions(config=args.config, out=args.out, sim_time=args.sim_time, nodes=nodes,
                          timeout_s=args.timeout, extra_ros_args=tuple(args.ros_arg or ()),
-                         resume=args.resume)
+                         resume=args.resume, record=args.record, storage=args.storage)
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"ham-rc run: {', '.join(nodes)} in ROS domain {domain} ({discovery.lower()} discovery), "
@@ -116,8 +116,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--resume", action="store_true",
                      help="continue the experiment from OUT/checkpoints (learner memory and the "
                      "supervisor's state) instead of starting at Step 0")
+    run.add_argument("--record", type=Path, metavar="BAG",
+                     help="record every project topic into this rosbag2 bag (a new directory)")
+    run.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                     help="storage of the recorded bag (default mcap, as in Jazzy)")
     run.add_argument("--quiet", action="store_true", help="no per-period progress")
     run.set_defaults(func=_run)
+    from ham_rc_learner import analysis, bag_cli, play
+
+    analysis.register(sub)
+    play.register(sub)
+    bag_cli.register(sub)
     return parser
 
 
@@ -125,9 +134,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
+    from ham_rc_learner.analysis import AnalysisError
+    from ham_rc_msgs_py.bag import BagError
+
     try:
         return func(args)
-    except (ConfigError, UserError) as exc:
+    except (ConfigError, UserError, AnalysisError, BagError) as exc:
         print(f"ham-rc {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -97,6 +97,8 @@ class LearnerNode(Node):
         q = (msg.position[0], msg.position[1])
         if self.epoch_ns is None:  # the plant's epoch arrives with its first event
             self._early.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, q))
+            if len(self._early) > 2 * self.config.n_samples:
+                del self._early[: len(self._early) - 2 * self.config.n_samples]
             return
         n = sample_index(msg.header.stamp, self.epoch_ns, self.rate_hz)
         self._handle(self.buffer.add_sample(n, q))

@@ -1,0 +1,267 @@
+"""Plant + learner + supervisor in real time at 1 kHz: a benchmark, not a test.
+
+Starts the three nodes on ``config/tracking.yaml`` in real time, each a separate process in its
+own process group, in an isolated DDS domain (``ROS_DOMAIN_ID`` from the pid, localhost
+discovery), lets them run ``--seconds`` from the first sample, and measures:
+
+1. the plant's own sample timing (its ``timing_report``, over the plant's whole life): mean
+   rate (target 1000 Hz ± 0.1 %), p50/p99/max interval (target p99 <= 1.5 ms), late samples;
+2. samples lost at a consumer: a probe subscriber in this process (``qos.SAMPLES``) counts the
+   sample indices n = (stamp - first stamp) / 1 ms missing between its first and last sample;
+   the learner's "period N incomplete" warnings; the supervisor's reports (NaN cost: incomplete);
+3. the CPU share of each process over the measured window (utime + stime from /proc, % of one
+   core) and its run-queue wait (runnable but no CPU free, from schedstat). The probe is a
+   fourth 1 kHz subscriber and adds load of its own.
+
+PASS/FAIL against zero lost samples, 1000 Hz ± 0.1 % and p99 <= 1.5 ms; the exit status is 0
+either way (1 only if the nodes did not come up). Run with ``make bench``, or
+``.venv/bin/python bench/realtime.py [--seconds S] [--executor events|single|multi]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+
+from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.conversions import MessageError, record_from_msg, time_ns
+
+CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
+NODES = {"plant": "ham_rc_plant.node", "learner": "ham_rc_learner.learner_node",
+         "supervisor": "ham_rc_learner.supervisor_node"}
+TARGET_HZ, RATE_TOL, TARGET_P99_MS = 1000.0, 1e-3, 1.5
+INCOMPLETE = re.compile(r"period (\d+) incomplete: (\d+)/(\d+) samples")
+VERDICT = {True: "PASS", False: "FAIL"}
+
+
+class Meter:
+    """CPU time (utime + stime of /proc/PID/stat) and run-queue wait (runnable, no CPU free:
+    schedstat of each thread) of one process, from a first reading to the latest one."""
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.first: tuple[float, float, dict[str, float]] | None = None
+        self.last = (0.0, 0.0)
+        self.waits: dict[str, float] = {}
+
+    def read(self, start: bool = True) -> None:
+        """Take a reading (the first one once ``start`` is set); skip it if the process is gone."""
+        try:
+            with open(f"/proc/{self.pid}/stat") as fh:
+                f = fh.read().rsplit(")", 1)[1].split()
+            waits = {s.parent.name: int(s.read_text().split()[1]) / 1e9
+                     for s in Path(f"/proc/{self.pid}/task").glob("*/schedstat")}
+        except (OSError, IndexError, ValueError):
+            return
+        now, cpu = time.monotonic(), (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        self.last = (now, cpu)
+        self.waits.update(waits)  # threads that have ended keep their last value
+        if start and self.first is None:
+            self.first, self.waits = (now, cpu, waits), dict(waits)
+
+    def shares(self) -> tuple[float, float] | None:
+        """Return (CPU %, run-queue wait %) of one core over the window (None if empty)."""
+        if self.first is None or self.last[0] <= self.first[0]:
+            return None
+        t0, c0, w0 = self.first
+        span = self.last[0] - t0
+        wait = sum(w - w0.get(tid, 0.0) for tid, w in self.waits.items())
+        return 100.0 * (self.last[1] - c0) / span, 100.0 * wait / span
+
+
+class Probe:
+    """Subscriber to /joint_states (stamps) and /ham_rc/period_report (period → cost)."""
+
+    def __init__(self) -> None:
+        self.node = rclpy.create_node("ham_rc_bench_probe", start_parameter_services=False)
+        self.stamps: list[int] = []
+        self.reports: dict[int, float] = {}
+        self.first = threading.Event()
+        self.stop = threading.Event()
+        self.node.create_subscription(JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES)
+        self.node.create_subscription(DiagnosticStatus, names.PERIOD_REPORT, self._on_report,
+                                      qos.REPORTS)
+        self.thread = threading.Thread(target=self._spin, name="probe", daemon=True)
+        self.thread.start()
+
+    def _on_sample(self, msg: JointState) -> None:
+        self.stamps.append(time_ns(msg.header.stamp))
+        self.first.set()
+
+    def _on_report(self, msg: DiagnosticStatus) -> None:
+        try:
+            _, f = record_from_msg(msg)
+        except MessageError:
+            return
+        self.reports[f["period"]] = f["cost"]
+
+    def _spin(self) -> None:
+        executor = EventsExecutor()
+        executor.add_node(self.node)
+        while not self.stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5.0)
+        self.node.destroy_node()
+
+
+def start_nodes(env: dict[str, str], logs: Path, timing: Path) -> dict[str, subprocess.Popen]:
+    children = {}
+    for name, module in NODES.items():
+        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
+        if name == "plant":
+            cmd += ["-p", f"timing_report:={timing}"]
+        with (logs / f"{name}.log").open("wb") as log:
+            children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                              stdin=subprocess.DEVNULL, start_new_session=True)
+    return children
+
+
+def stop_nodes(children: dict[str, subprocess.Popen], grace_s: float = 5.0) -> None:
+    """SIGINT every process group, SIGKILL those still alive after ``grace_s``."""
+    for p in children.values():
+        kill_group(p, signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for p in children.values():
+        try:
+            p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            kill_group(p, signal.SIGKILL)
+            p.wait()
+
+
+def kill_group(p: subprocess.Popen, sig: int) -> None:
+    if p.poll() is None:
+        try:
+            os.killpg(p.pid, sig)
+        except ProcessLookupError:
+            pass
+
+
+def first_dead(children: dict[str, subprocess.Popen]) -> str | None:
+    return next((n for n, p in children.items() if p.poll() is not None), None)
+
+
+def sample_loss(stamps: list[int]) -> dict[str, int]:
+    """Return received / span / lost / gaps / largest gap / duplicates of the probe's samples."""
+    if not stamps:
+        return {"received": 0, "span": 0, "lost": 0, "gaps": 0, "largest": 0, "dup": 0}
+    n = (np.asarray(stamps, dtype=np.int64) - stamps[0]) // 1_000_000
+    u = np.unique(n)
+    step = np.diff(u)
+    span = int(u[-1] - u[0] + 1)
+    return {"received": len(n), "span": span, "lost": span - len(u),
+            "gaps": int(np.sum(step > 1)), "largest": int(step.max() - 1) if len(step) else 0,
+            "dup": len(n) - len(u)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0, help="measured run (default 60)")
+    parser.add_argument("--executor", choices=("events", "single", "multi"), default="events",
+                        help="HAM_RC_EXECUTOR of the nodes (default events)")
+    args = parser.parse_args(argv)
+    domain = 101 + os.getpid() % 100
+    for var in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
+        os.environ.pop(var, None)
+    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env = dict(os.environ, HAM_RC_EXECUTOR=args.executor, PYTHONUNBUFFERED="1")
+    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    print(f"real-time benchmark  {now}  cores {os.cpu_count()}  python {platform.python_version()}"
+          f"  executor {args.executor}  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}")
+    print(f"config {CONFIG.name}, {args.seconds:g} s from the first sample; the probe subscriber "
+          f"(events executor, in this process) adds a fourth 1 kHz consumer's load")
+
+    work = Path(tempfile.mkdtemp(prefix="ham_rc_rt_"))
+    timing = work / "timing.json"
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    probe = Probe()
+    children: dict[str, subprocess.Popen] = {}
+    cpu: dict[str, tuple[float, float]] = {}
+    try:
+        children = start_nodes(env, work, timing)
+        started = time.monotonic()
+        while not probe.first.wait(0.2):
+            if (dead := first_dead(children)) or time.monotonic() - started > 60.0:
+                print(f"error: {dead + ' exited' if dead else 'no sample in 60 s'}; logs in {work}")
+                return 1
+        meters = {n: Meter(p.pid) for n, p in children.items()}
+        meters["probe (bench)"] = Meter(os.getpid())
+        t0, dead = time.monotonic(), None
+        for m in meters.values():
+            m.read()
+        while time.monotonic() - t0 < args.seconds and not (dead := first_dead(children)):
+            time.sleep(0.2)
+        if dead:
+            print(f"warning: {dead} exited early (status {children[dead].returncode})")
+        wall = time.monotonic() - t0
+        for m in meters.values():
+            m.read()
+        cpu = {n: sh for n, m in meters.items() if (sh := m.shares()) is not None}
+    finally:
+        stop_nodes(children)
+        time.sleep(0.5)  # last reports in flight
+        probe.close()
+        rclpy.try_shutdown()
+
+    stats = json.loads(timing.read_text()) if timing.exists() else None
+    loss = sample_loss(probe.stamps)
+    log = (work / "learner.log").read_text(errors="replace")
+    incomplete = [(int(m[1]), int(m[2]), int(m[3])) for m in INCOMPLETE.finditer(log)]
+    complete = sum(math.isfinite(c) for c in probe.reports.values())
+
+    print(f"\n[1] plant timing (timing_report, {stats['samples'] if stats else 0} samples)")
+    rate_ok = p99_ok = False
+    if stats is None:
+        print("    no timing report written (plant did not shut down cleanly?)")
+    else:
+        rate_ok = abs(stats["mean_rate_hz"] / TARGET_HZ - 1) <= RATE_TOL
+        p99_ok = stats["p99_ms"] <= TARGET_P99_MS
+        print(f"    mean rate {stats['mean_rate_hz']:.3f} Hz   target {TARGET_HZ:g} ± "
+              f"{100 * RATE_TOL:g} %: {VERDICT[rate_ok]}")
+        print(f"    interval p50 {stats['p50_ms']:.3f}  p99 {stats['p99_ms']:.3f}  max "
+              f"{stats['max_ms']:.3f} ms   target p99 <= {TARGET_P99_MS:g} ms: {VERDICT[p99_ok]}")
+        print(f"    late samples (> 1 period after deadline) {stats['late']}")
+    print("\n[2] samples at the consumers")
+    print(f"    probe: received {loss['received']} over indices spanning {loss['span']}; lost "
+          f"{loss['lost']} in {loss['gaps']} gaps (largest {loss['largest']}); "
+          f"duplicates {loss['dup']}")
+    print(f"    learner: {len(incomplete)} incomplete periods"
+          + "".join(f"; period {p}: {k}/{n}" for p, k, n in incomplete[:5]))
+    print(f"    supervisor: {len(probe.reports)} period reports, {complete} complete")
+    print(f"\n[3] CPU over {wall:.1f} s, % of one core (of {os.cpu_count()} cores); runq: runnable "
+          f"but waiting for a CPU (load {os.getloadavg()[0]:.2f} at the end)")
+    print(f"    {'process':<15} {'CPU %':>7} {'runq %':>7}")
+    total = (sum(c for c, _ in cpu.values()), sum(w for _, w in cpu.values()))
+    for name, (share, wait) in [*cpu.items(), ("total", total)]:
+        print(f"    {name:<15} {share:>7.1f} {wait:>7.1f}")
+    lost_ok = loss["lost"] == 0 and not incomplete and loss["received"] > 0
+    print(f"\nzero lost {VERDICT[lost_ok]}  rate {VERDICT[rate_ok]}  p99 {VERDICT[p99_ok]}  "
+          f"=> {VERDICT[lost_ok and rate_ok and p99_ok]}   (logs in {work})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
