@@ -126,12 +126,13 @@ class Probe:
         self.node.destroy_node()
 
 
-def start_nodes(env: dict[str, str], logs: Path, timing: Path) -> dict[str, subprocess.Popen]:
+def start_nodes(env: dict[str, str], logs: Path, timing: Path,
+                priority: int = 0) -> dict[str, subprocess.Popen]:
     children = {}
     for name, module in NODES.items():
         cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
         if name == "plant":
-            cmd += ["-p", f"timing_report:={timing}"]
+            cmd += ["-p", f"timing_report:={timing}", "-p", f"plant:realtime_priority:={priority}"]
         with (logs / f"{name}.log").open("wb") as log:
             children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
                                               stdin=subprocess.DEVNULL, start_new_session=True)
@@ -179,6 +180,8 @@ def sample_loss(stamps: list[int]) -> dict[str, int]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measured run (default 60)")
+    parser.add_argument("--priority", type=int, default=50,
+                        help="SCHED_FIFO priority of the plant's sample thread (0: normal)")
     parser.add_argument("--executor", choices=("events", "single", "multi"), default="events",
                         help="HAM_RC_EXECUTOR of the nodes (default events)")
     args = parser.parse_args(argv)
@@ -201,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     children: dict[str, subprocess.Popen] = {}
     cpu: dict[str, tuple[float, float]] = {}
     try:
-        children = start_nodes(env, work, timing)
+        children = start_nodes(env, work, timing, args.priority)
         started = time.monotonic()
         while not probe.first.wait(0.2):
             if (dead := first_dead(children)) or time.monotonic() - started > 60.0:

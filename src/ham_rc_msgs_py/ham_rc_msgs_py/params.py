@@ -115,6 +115,9 @@ SCHEMA: tuple[Param, ...] = (
        "[rad/s]", owner="plant", lower=0.0, lower_open=True),
     _P("drop_samples", "float[]", [], "test hook: [first, count, ...] pairs of sample indices the "
        "plant integrates but does not publish", owner="plant"),
+    _P("realtime_priority", "int", 0, "real time: SCHED_FIFO priority of the sample thread (1–99; "
+       "0 = normal scheduling; needs the privilege, else a warning)", owner="plant", lower=0,
+       upper=99),
     _P("clock_every", "int", 10, "sim time: publish /clock every this many samples", owner="plant",
        lower=1),
     _P("input_limit", "float[]", [500.0, 500.0],

@@ -18,6 +18,7 @@ All logic is in :class:`~ham_rc_plant.player.PeriodPlayer`; this is the ROS adap
 from __future__ import annotations
 
 import json
+import os
 import sys
 import threading
 import time
@@ -125,12 +126,26 @@ class PlantNode(Node):
             if self.sim_time:
                 self._wait_for_consumers()
             else:
+                self._realtime_setup()
                 self.clock_rt = DeadlineClock(self.rate_hz)
             while not self._stop.is_set() and rclpy.ok(context=self.context):
                 self._one_sample()
         except Exception as exc:  # noqa: BLE001 - report and stop, never hang
             self.get_logger().fatal(f"plant loop failed: {exc!r}")
             self._stop.set()
+
+    def _realtime_setup(self) -> None:
+        """Real time: a short GIL switch interval, and SCHED_FIFO for this thread if asked."""
+        # The executor thread (feed-forward decoding, parameter services) must not hold the GIL
+        # for the default 5 ms while a sample is due.
+        sys.setswitchinterval(0.0002)
+        priority = int(self.values["realtime_priority"])
+        if priority > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+                self.get_logger().info(f"sample thread at SCHED_FIFO priority {priority}")
+            except (PermissionError, OSError) as exc:
+                self.get_logger().warning(f"realtime_priority {priority} not granted ({exc})")
 
     def _wait_for_consumers(self) -> None:
         with self._lock:
