@@ -104,3 +104,11 @@ def spawn(ros_env):
         for stream in (proc.stdin, proc.stdout, proc.stderr):
             if stream is not None:
                 stream.close()
+
+
+@pytest.fixture(scope="session")
+def colcon_install(tmp_path_factory):
+    """Install base of one colcon build of src/, shared by every test of the session."""
+    from test_packaging import colcon_build
+
+    return colcon_build(tmp_path_factory.mktemp("colcon_ws"))

@@ -91,13 +91,15 @@ class StackListener:
                  procs: Iterable[tuple[str, Any, Path | None]] = ()) -> None:
         self.name = name
         self.want_joint_states = joint_states
-        self.procs = list(procs)
+        # Kept by reference: children started after the listener are watched too.
+        self.procs = procs if isinstance(procs, list) else list(procs)
         self.lock = threading.Lock()
         self.reports: dict[int, dict[str, Any]] = {}
         self.report_order: list[int] = []
         self.plans: list[dict[str, Any]] = []
         self.states: list[dict[str, Any]] = []
-        self.joint_states: list[Any] = []
+        self.joint_states: list[Any] = []  # the first JOINT_STATES_KEPT messages
+        self.joint_state_count = 0
         self.bad_records: list[str] = []
         self._clients: dict[str, Any] = {}
 
@@ -167,9 +169,13 @@ class StackListener:
             elif kind == 'state':
                 self.states.append(fields)
 
+    JOINT_STATES_KEPT = 200
+
     def _on_joint_state(self, msg: Any) -> None:
         with self.lock:
-            self.joint_states.append(msg)
+            self.joint_state_count += 1
+            if len(self.joint_states) < self.JOINT_STATES_KEPT:
+                self.joint_states.append(msg)
 
     def report(self, period: int) -> dict[str, Any] | None:
         with self.lock:
@@ -188,6 +194,22 @@ class StackListener:
     def all_plans(self) -> list[dict[str, Any]]:
         with self.lock:
             return list(self.plans)
+
+    def count_publishers(self, topic: str) -> int:
+        return self.node.count_publishers(topic)
+
+    def foreign_nodes(self) -> list[str]:
+        """Nodes of the graph that appear more than once (e.g. two ``/supervisor``).
+
+        conftest.py picks the domain from the pid, so two test runs on one machine share it
+        with a small probability; their supervisors would then answer each other's services
+        and mix their reports. A test calls this to fail with that diagnosis instead.
+        """
+        from collections import Counter
+
+        seen = Counter(f'{ns.rstrip("/")}/{name}'
+                       for name, ns in self.node.get_node_names_and_namespaces())
+        return sorted(name for name, count in seen.items() if count > 1)
 
     def state(self) -> str | None:
         with self.lock:

@@ -8,7 +8,7 @@ The helpers ``colcon_build``, ``colcon_env``, ``resolve_ros2_run_executable``
 and the session fixture ``colcon_install`` (one build per test run) are meant
 for reuse by the node tests::
 
-    from test_packaging import colcon_env, colcon_install, resolve_ros2_run_executable  # noqa: F401
+    from test_packaging import colcon_env, resolve_ros2_run_executable  # colcon_install: conftest
 
     def test_plant_starts(colcon_install, spawn):
         exe = resolve_ros2_run_executable('ham_rc_plant', 'plant', colcon_install)
@@ -47,7 +47,7 @@ PACKAGES = {
         exec_depends={'rclpy', 'ham_rc_msgs_py', 'ham_rc_plant', 'std_msgs',
                       'std_srvs', 'diagnostic_msgs', 'rcl_interfaces',
                       'python3-numpy', 'python3-scipy', 'python3-yaml'},
-        executables={'learner', 'supervisor', 'ham-rc'}),
+        executables={'learner', 'supervisor', 'recorder', 'ham-rc'}),
 }
 
 
@@ -193,12 +193,6 @@ def test_console_scripts_in_venv_bin(pkg):
 
 # --------------------------------------------------------------------------
 # colcon build (slow)
-
-@pytest.fixture(scope='session')
-def colcon_install(tmp_path_factory):
-    """Install base of a colcon build of src/, shared by the whole session."""
-    return colcon_build(tmp_path_factory.mktemp('colcon_ws'))
-
 
 @pytest.mark.slow
 @pytest.mark.parametrize('pkg,exe', sorted((pkg, exe) for pkg, spec in PACKAGES.items()

@@ -19,6 +19,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -91,7 +92,11 @@ def declare_schema_parameters(node: Node, params: Iterable[Param]) -> dict[str, 
             default: Any = None if d.dynamic_typing else Parameter.Type(d.type)
         else:
             default = p.default
-        node.declare_parameter(p.name, default, d)
+        try:
+            node.declare_parameter(p.name, default, d)
+        except InvalidParameterTypeException as exc:
+            given = exc.args[1] if len(exc.args) > 1 else "a value of another type"
+            raise ConfigError(f"{p.name}: must be a {p.kind}, got {given!r}") from None
         value = node.get_parameter(p.name).value
         values[p.name] = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
     return values
