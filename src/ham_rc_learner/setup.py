@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'learner = ham_rc_learner.learner_node:main',
             'supervisor = ham_rc_learner.supervisor_node:main',
+            'recorder = ham_rc_learner.recorder_node:main',
             'ham-rc = ham_rc_learner.cli:main',
         ],
     },

@@ -139,10 +139,12 @@ class SupervisorNode(Node):
             return
         if not f["complete"]:
             self.get_logger().warning(f"period {f['period']} incomplete ({f['samples']} samples): repeated")
+        # Reports first, then the save: a state file never holds a report already published
+        # (a restart would publish it again).
+        self._flush_reports()
         self._save()
         if plan is not None:
             self._send(plan)
-        self._flush_reports()
 
     def _on_event(self, msg: DiagnosticStatus) -> None:
         try:
@@ -162,8 +164,8 @@ class SupervisorNode(Node):
         except ProcedureError as exc:
             self.get_logger().warning(f"rest event ignored: {exc}")
             return
-        self._save()
         self._flush_reports()
+        self._save()
 
     def _fault(self, reason: str) -> None:
         """Stop learning, keep the last accepted input, say so on the state topic."""

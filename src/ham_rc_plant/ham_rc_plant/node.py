@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
@@ -152,6 +153,8 @@ class PlantNode(Node):
             while not self._stop.is_set() and (
                 any(c not in self._acks for c in self.consumers)
                 or self.pub_js.get_subscription_count() < len(self.consumers)
+                or (self.pub_clock is not None
+                    and self.pub_clock.get_subscription_count() < len(self.consumers))
             ):
                 self._lock.wait(0.05)
 
@@ -224,6 +227,10 @@ class PlantNode(Node):
         with self._lock:
             self._lock.notify_all()
         self._thread.join(timeout=2.0)
+        # Let reliable subscribers receive what is still in flight before the node goes.
+        for pub in (self.pub_js, self.pub_events, self.pub_clock):
+            if pub is not None:
+                pub.wait_for_all_acked(Duration(seconds=1.0))
         path = self.get_parameter("timing_report").value
         if path and self.clock_rt is not None and (stats := self.clock_rt.stats()) is not None:
             Path(path).write_text(json.dumps(stats.__dict__, indent=2) + "\n")

@@ -1,0 +1,248 @@
+"""``ham-rc play BAG``: republish the messages of a bag, like ``ros2 bag play``.
+
+Each message goes out as the CDR bytes stored in the bag (never re-serialized) on its topic with
+its type, in bag order (bag timestamp, then the order of recording), with the bag's spacing
+divided by ``--rate``. Publishers are reliable: the project topics keep their own QoS (so the
+transient-local ones still reach late subscribers) with a deep history (10 000), other topics
+follow the QoS their publishers offered when recorded.
+
+* ``--topics T ...`` plays only these topics (each must be in the bag).
+* ``--start-offset S`` / ``--duration D``: only the bag time [start + S, start + S + D).
+* ``--clock`` publishes ``/clock`` (rosgraph_msgs/Clock) with the bag time of each message that
+  advances it, before the message; the bag's own ``/clock`` is then not replayed.
+* ``--loop`` starts over at the end until Ctrl-C.
+* Before the first message the player waits: with ``--wait-for-subscribers N`` until each
+  played topic has at least N matched subscriptions (an error after ``--wait-timeout`` s);
+  otherwise a fixed ``--delay`` (default 1 s) for discovery. At the end it waits (up to 5 s)
+  until reliable subscribers have acknowledged everything.
+
+Exit status: 0 when played; 1 if the subscribers did not show up; bag problems raise BagError.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ham_rc_msgs_py import names
+from ham_rc_msgs_py.bag import BagError, open_bag, topic_qos
+
+__all__ = ["PlayError", "PlayStats", "play_bag", "register"]
+
+_PLAY_DEPTH = 10_000
+
+
+class PlayError(RuntimeError):
+    """Playback could not run as asked (no subscribers in time); the message says why."""
+
+
+@dataclass
+class PlayStats:
+    messages: int = 0
+    loops: int = 0
+    per_topic: dict[str, int] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+def playback_qos(topic: str, offered: Sequence[Any] = ()):
+    """The publisher QoS of ``topic`` in playback (see the module docstring)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    base = topic_qos(topic)
+    if base is not None:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(base.depth, _PLAY_DEPTH),
+                          reliability=base.reliability, durability=base.durability)
+    best_effort = bool(offered) and all(int(q.reliability) == 2 for q in offered)
+    latched = bool(offered) and all(int(q.durability) == 1 for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=_PLAY_DEPTH,
+        reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = None,
+             loop: bool = False, clock: bool = False, wait_for_subscribers: int = 0,
+             wait_timeout_s: float = 30.0, delay_s: float = 1.0, start_offset_s: float = 0.0,
+             duration_s: float | None = None,
+             on_start: Callable[[list[str], float, float], None] | None = None) -> PlayStats:
+    """Play the bag; return what was published. BagError for a bad bag, PlayError otherwise.
+
+    ``on_start(topics, offset_s, seconds)`` is called once the player is about to publish
+    ``seconds`` of bag time from ``offset_s`` after the bag's start.
+    """
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.duration import Duration
+    from rclpy.signals import SignalHandlerOptions
+    from rosgraph_msgs.msg import Clock
+
+    from ham_rc_learner.recorder_node import message_class
+    from ham_rc_msgs_py.conversions import time_msg
+
+    if not (rate > 0 and math.isfinite(rate)):
+        raise PlayError(f"--rate must be a positive number, got {rate!r}")
+    wanted = list(dict.fromkeys(topics)) if topics else None
+    reader = open_bag(path, require_topics=wanted or ())
+    context = Context()
+    rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    stats = PlayStats()
+    try:
+        connections = [c for c in reader.connections
+                       if (wanted is None or c.topic in wanted)
+                       and not (clock and c.topic == names.CLOCK)]
+        if not connections:
+            raise BagError(f"{path}: nothing to play (no messages on the chosen topics)")
+        node = rclpy.create_node("ham_rc_player", context=context,
+                                 start_parameter_services=False)
+        publishers: dict[int, Any] = {}
+        by_topic: dict[str, Any] = {}
+        for conn in connections:
+            if conn.topic not in by_topic:
+                try:
+                    cls = message_class(conn.msgtype)
+                except ValueError as exc:
+                    raise BagError(f"{path}: cannot play {conn.topic}: {exc}") from None
+                by_topic[conn.topic] = node.create_publisher(
+                    cls, conn.topic, playback_qos(conn.topic, conn.ext.offered_qos_profiles))
+            publishers[conn.id] = by_topic[conn.topic]
+        clock_pub = node.create_publisher(Clock, names.CLOCK, playback_qos(names.CLOCK)) \
+            if clock else None
+
+        _wait_for_subscribers(by_topic, wait_for_subscribers, wait_timeout_s, delay_s)
+        start_ns = reader.start_time + int(start_offset_s * 1e9)
+        stop_ns = None if duration_s is None else start_ns + int(duration_s * 1e9)
+        if on_start is not None:
+            end_ns = reader.end_time if stop_ns is None else min(stop_ns, reader.end_time)
+            on_start(sorted({c.topic for c in connections}),
+                     (start_ns - reader.start_time) / 1e9, max(0, end_ns - start_ns) / 1e9)
+        began = time.monotonic()
+        t_wall = began
+        while True:
+            first_ns: int | None = None
+            last_clock = -1
+            for conn, stamp, data in reader.messages(connections, start=start_ns, stop=stop_ns):
+                if first_ns is None:
+                    first_ns = stamp
+                target = t_wall + (stamp - first_ns) / 1e9 / rate
+                pause = target - time.monotonic()
+                if pause > 0:
+                    time.sleep(pause)
+                if clock_pub is not None and stamp > last_clock:
+                    clock_pub.publish(Clock(clock=time_msg(stamp)))
+                    last_clock = stamp
+                publishers[conn.id].publish(bytes(data))
+                stats.messages += 1
+                stats.per_topic[conn.topic] = stats.per_topic.get(conn.topic, 0) + 1
+            stats.loops += 1
+            if not loop or first_ns is None:
+                break
+            t_wall = time.monotonic() + 0.001  # the next round starts right away
+        for pub in list(by_topic.values()) + ([clock_pub] if clock_pub else []):
+            pub.wait_for_all_acked(Duration(seconds=5))
+        stats.wall_s = time.monotonic() - began
+        return stats
+    finally:
+        reader.close()
+        if node is not None:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def _wait_for_subscribers(publishers: dict[str, Any], n: int, timeout_s: float,
+                          delay_s: float) -> None:
+    if n <= 0:
+        time.sleep(max(0.0, delay_s))
+        return
+    deadline = time.monotonic() + timeout_s
+    while True:
+        missing = [t for t, p in publishers.items() if p.get_subscription_count() < n]
+        if not missing:
+            time.sleep(0.2)  # let the matched readers finish their handshake
+            return
+        if time.monotonic() > deadline:
+            raise PlayError(f"fewer than {n} subscriber(s) on {', '.join(missing)} after "
+                            f"{timeout_s:g} s")
+        time.sleep(0.02)
+
+
+# -- command line ----------------------------------------------------------------------------
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _nonnegative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (value >= 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def register(subparsers: Any) -> None:
+    """Add ``ham-rc play`` to the subcommands (``func(args) -> int``)."""
+    p = subparsers.add_parser("play", help="republish the messages of a bag (like ros2 bag play)",
+                              description=__doc__.split("\n\n")[1])
+    p.add_argument("bag", type=Path, help="bag directory")
+    p.add_argument("--rate", type=_positive, default=1.0,
+                   help="speed factor: the bag's spacing is divided by it (default 1)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
+    p.add_argument("--loop", action="store_true", help="start over at the end until Ctrl-C")
+    p.add_argument("--clock", action="store_true",
+                   help="publish /clock with the bag time (the bag's own /clock is not replayed)")
+    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                   help="wait until each played topic has N subscribers before starting")
+    p.add_argument("--wait-timeout", type=_positive, default=30.0, metavar="S",
+                   help="give up waiting for subscribers after S seconds (default 30)")
+    p.add_argument("--delay", type=_nonnegative, default=1.0, metavar="S",
+                   help="without --wait-for-subscribers: wait S seconds for discovery (default 1)")
+    p.add_argument("--start-offset", type=_nonnegative, default=0.0, metavar="S",
+                   help="start S seconds (bag time) after the bag's start")
+    p.add_argument("--duration", type=_positive, default=None, metavar="S",
+                   help="play only S seconds of bag time")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_play)
+
+
+def _play(args: argparse.Namespace) -> int:
+    def show(topics: list[str], offset_s: float, seconds: float) -> None:
+        if not args.quiet:
+            print(f"ham-rc play: {', '.join(topics)}: {seconds:.3f} s of bag time from "
+                  f"{offset_s:.3f} s at rate {args.rate:g}{' (loop)' if args.loop else ''}",
+                  flush=True)
+
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        stats = play_bag(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
+                         clock=args.clock, wait_for_subscribers=args.wait_for_subscribers,
+                         wait_timeout_s=args.wait_timeout, delay_s=args.delay,
+                         start_offset_s=args.start_offset, duration_s=args.duration,
+                         on_start=show)
+    except PlayError as exc:
+        print(f"ham-rc play: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if not args.quiet:
+        print(f"ham-rc play: published {stats.messages} messages on {len(stats.per_topic)} "
+              f"topics in {stats.wall_s:.2f} s", flush=True)
+    return 0
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
