@@ -30,9 +30,14 @@ PKG_META  := $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml)
 PIP_QUIET  ?= -q
 PIP_FILTER := 2>&1 | { grep -v "^WARNING: Location '.*' is ignored: it is neither a file nor a directory" || true; }
 
-# The main job: the paper's tracking experiment as three ROS 2 processes in sim time
-#   (RUN_CMD='$(VENV)/bin/ham-rc simulate config/tracking.yaml --out runs/twin' runs the offline twin)
-RUN_CMD ?= $(VENV)/bin/ham-rc run config/tracking.yaml --out runs/tracking --sim-time
+# The main job: the paper's tracking experiment as three ROS 2 processes in sim time, recorded
+# into a bag, then analysed from the bag into the paper's figures. Each run gets its own
+# directory (nothing earlier is overwritten); runs/latest points at the newest.
+RUN_DIR ?= runs/tracking-$(shell date +%Y%m%d-%H%M%S)
+RUN_CMD ?= $(VENV)/bin/ham-rc run config/tracking.yaml --out $(RUN_DIR) --sim-time \
+	   --record $(RUN_DIR)/bag \
+	&& $(VENV)/bin/ham-rc analyze $(RUN_DIR)/bag --out $(RUN_DIR)/analysis \
+	&& ln -sfn $(notdir $(RUN_DIR)) runs/latest && echo "results in runs/latest/"
 
 PYTEST_ARGS ?=
 

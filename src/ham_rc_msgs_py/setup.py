@@ -7,13 +7,14 @@ setup(
     name=package_name,
     version='0.1.0',  # keep equal to package.xml (checked by test/test_packaging.py)
     packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['fastdds_ham_rc.xml']},  # default DDS profile (runtime.py)
     data_files=[
         # ament index marker: lets ament_index / `ros2 run` find the package
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,  # the DDS profile is read from the package directory
     maintainer='ham_rc developers',
     maintainer_email='dev@ham-rc.invalid',
     description='ham_rc message layer: topic names, QoS profiles and conversions to standard ROS 2 messages (pure Python, no custom interfaces).',

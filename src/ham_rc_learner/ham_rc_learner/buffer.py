@@ -39,6 +39,7 @@ class PeriodBuffer:
         self._samples: dict[int, tuple[float, float]] = {}
         self._open: dict[int, list[int]] = {}  # period -> [start, count]
         self.highest = -1
+        self.first: int | None = None  # the first sample index this buffer ever received
         self.received = 0
 
     def add_sample(self, n: int, q: tuple[float, float]) -> list[PeriodOutcome]:
@@ -47,6 +48,8 @@ class PeriodBuffer:
             return []
         self._samples[n] = q
         self.received += 1
+        if self.first is None:
+            self.first = n
         self.highest = max(self.highest, n)
         for start_count in self._open.values():
             if start_count[0] <= n < start_count[0] + self.n_samples:
@@ -60,6 +63,19 @@ class PeriodBuffer:
         count = sum(1 for n in range(start, start + self.n_samples) if n in self._samples)
         self._open[period] = [start, count]
         return self._finish()
+
+    def period_over(self, period: int) -> list[PeriodOutcome]:
+        """The plant says ``period`` is over. If its samples precede everything this buffer
+        ever received (they were published before it existed, e.g. a restarted learner), they
+        will never come: return the period as incomplete. Otherwise wait for them (they may
+        still be in flight)."""
+        if period not in self._open:
+            return []
+        start, count = self._open[period]
+        if self.first is not None and self.first <= start:
+            return []
+        del self._open[period]
+        return [PeriodOutcome(period, start, None, count)]
 
     def _finish(self) -> list[PeriodOutcome]:
         done: list[PeriodOutcome] = []

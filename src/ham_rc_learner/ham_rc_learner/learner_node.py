@@ -128,6 +128,8 @@ class LearnerNode(Node):
             if f["period"] < max(self._done_plans, default=0):
                 return  # an old event replayed to a restarted learner: that period is over
             self._handle(self.buffer.open_period(f["period"], f["start_sample"]))
+        elif kind == "rest_ended" and f["period"] is not None:
+            self._handle(self.buffer.period_over(f["period"]))
 
     def _handle(self, outcomes: list[PeriodOutcome]) -> None:
         for out in outcomes:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
@@ -17,7 +18,16 @@ from rclpy.node import Node
 
 from ham_rc_msgs_py.params import ConfigError
 
-__all__ = ["make_executor", "run_node"]
+__all__ = ["FASTDDS_PROFILE", "make_executor", "run_node", "use_default_dds_profile"]
+
+#: Fast DDS profile with a 2 s participant lease (a killed node leaves the graph in 2 s, not 20).
+FASTDDS_PROFILE = Path(__file__).with_name("fastdds_ham_rc.xml")
+
+
+def use_default_dds_profile() -> None:
+    """Use :data:`FASTDDS_PROFILE` unless the user chose a Fast DDS profile file already."""
+    if FASTDDS_PROFILE.exists():
+        os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
 
 
 def make_executor(kind: str | None = None):
@@ -40,6 +50,7 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     A configuration error is printed as one line and gives exit status 2. If the node has a
     ``shutdown()`` method it is called before the node is destroyed.
     """
+    use_default_dds_profile()
     rclpy.init(args=args)
     node: Node | None = None
     status = 0
@@ -50,7 +61,12 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         # EventsExecutor.spin() of these wheels busy-waits at 100 % CPU and does not notice a
         # shutdown from SIGTERM; spin_once with a timeout blocks properly and does.
         while rclpy.ok(context=node.context):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+            except RuntimeError:
+                if rclpy.ok(context=node.context):
+                    raise
+                break  # the context was shut down (SIGINT/SIGTERM) while spinning
     except ConfigError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         status = 2

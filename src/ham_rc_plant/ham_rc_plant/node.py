@@ -72,6 +72,7 @@ class PlantNode(Node):
         self.epoch_ns = 0 if self.sim_time else self.get_clock().now().nanoseconds
         self._lock = threading.Condition()
         self._acks: dict[str, int] = {}
+        self._last_ack: dict[str, int] = {}  # the last ack as received (before any re-basing)
         self._absent: set[str] = set()
         self._stop = threading.Event()
 
@@ -114,7 +115,11 @@ class PlantNode(Node):
 
     def _on_ack(self, consumer: str, msg: UInt64) -> None:
         with self._lock:
-            if consumer in self._absent:  # back after a restart: counted from now on
+            # Back after a restart: counted from now on. A restart before its loss was noticed
+            # shows as acks going backwards (the acks of one consumer process only grow).
+            restarted = int(msg.data) < self._last_ack.get(consumer, 0)
+            self._last_ack[consumer] = int(msg.data)
+            if consumer in self._absent or restarted:
                 self._absent.discard(consumer)
                 self.get_logger().info(f"{consumer} is back")
                 self._acks[consumer] = max(int(msg.data), self.player.plant.index)
