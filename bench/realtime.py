@@ -15,7 +15,9 @@ discovery), lets them run ``--seconds`` from the first sample, and measures:
 
 PASS/FAIL against zero lost samples, 1000 Hz ± 0.1 % and p99 <= 1.5 ms; the exit status is 0
 either way (1 only if the nodes did not come up). Run with ``make bench``, or
-``.venv/bin/python bench/realtime.py [--seconds S] [--executor events|single|multi]``.
+``.venv/bin/python bench/realtime.py [--seconds S] [--executor events|single|multi]
+[--no-recorder]``. By default a recorder writes a bag too (issue: recording must cost the plant
+no samples), and the bag is checked for gaps by sample stamp.
 """
 
 from __future__ import annotations
@@ -127,15 +129,22 @@ class Probe:
 
 
 def start_nodes(env: dict[str, str], logs: Path, timing: Path,
-                priority: int = 0) -> dict[str, subprocess.Popen]:
+                priority: int = 0, bag: Path | None = None) -> dict[str, subprocess.Popen]:
     children = {}
-    for name, module in NODES.items():
+    nodes = dict(NODES)
+    if bag is not None:  # the recorder first, so that it hears every sample
+        nodes = {"recorder": "ham_rc_learner.recorder_node", **nodes}
+    for name, module in nodes.items():
         cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
         if name == "plant":
             cmd += ["-p", f"timing_report:={timing}", "-p", f"plant:realtime_priority:={priority}"]
+        if name == "recorder":
+            cmd += ["-p", f"bag_path:={bag}", "-p", f"config_path:={CONFIG}"]
         with (logs / f"{name}.log").open("wb") as log:
             children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
                                               stdin=subprocess.DEVNULL, start_new_session=True)
+        if name == "recorder":
+            time.sleep(3.0)  # let it come up and subscribe before the plant starts
     return children
 
 
@@ -182,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="measured run (default 60)")
     parser.add_argument("--priority", type=int, default=50,
                         help="SCHED_FIFO priority of the plant's sample thread (0: normal)")
+    parser.add_argument("--no-recorder", action="store_true",
+                        help="run without the recorder (default: record a bag as well)")
     parser.add_argument("--executor", choices=("events", "single", "multi"), default="events",
                         help="HAM_RC_EXECUTOR of the nodes (default events)")
     args = parser.parse_args(argv)
@@ -204,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     children: dict[str, subprocess.Popen] = {}
     cpu: dict[str, tuple[float, float]] = {}
     try:
-        children = start_nodes(env, work, timing, args.priority)
+        bag = None if args.no_recorder else work / "bag"
+        children = start_nodes(env, work, timing, args.priority, bag)
         started = time.monotonic()
         while not probe.first.wait(0.2):
             if (dead := first_dead(children)) or time.monotonic() - started > 60.0:
@@ -233,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     loss = sample_loss(probe.stamps)
     log = (work / "learner.log").read_text(errors="replace")
     incomplete = [(int(m[1]), int(m[2]), int(m[3])) for m in INCOMPLETE.finditer(log)]
-    complete = sum(math.isfinite(c) for c in probe.reports.values())
+    complete = sum(c is not None and math.isfinite(c) for c in probe.reports.values())
 
     print(f"\n[1] plant timing (timing_report, {stats['samples'] if stats else 0} samples)")
     rate_ok = p99_ok = False
@@ -254,13 +266,29 @@ def main(argv: list[str] | None = None) -> int:
     print(f"    learner: {len(incomplete)} incomplete periods"
           + "".join(f"; period {p}: {k}/{n}" for p, k, n in incomplete[:5]))
     print(f"    supervisor: {len(probe.reports)} period reports, {complete} complete")
+    bag_ok = True
+    if not args.no_recorder:
+        bag_ok = False
+        try:
+            from ham_rc_msgs_py.bag import BagError, open_bag
+
+            with open_bag(work / "bag") as reader:
+                conns = [c for c in reader.connections if c.topic == names.JOINT_STATES]
+                stamps = [int(np.frombuffer(raw[4:12], dtype=np.uint32) @ [1_000_000_000, 1])
+                          for _, _, raw in reader.messages(connections=conns)]
+            bag_loss = sample_loss(sorted(stamps))
+            bag_ok = bag_loss["lost"] == 0 and bag_loss["received"] > 0
+            print(f"    recorder bag: {bag_loss['received']} samples over indices spanning "
+                  f"{bag_loss['span']}; lost {bag_loss['lost']} in {bag_loss['gaps']} gaps")
+        except (BagError, OSError) as exc:
+            print(f"    recorder bag: unreadable ({exc})")
     print(f"\n[3] CPU over {wall:.1f} s, % of one core (of {os.cpu_count()} cores); runq: runnable "
           f"but waiting for a CPU (load {os.getloadavg()[0]:.2f} at the end)")
     print(f"    {'process':<15} {'CPU %':>7} {'runq %':>7}")
     total = (sum(c for c, _ in cpu.values()), sum(w for _, w in cpu.values()))
     for name, (share, wait) in [*cpu.items(), ("total", total)]:
         print(f"    {name:<15} {share:>7.1f} {wait:>7.1f}")
-    lost_ok = loss["lost"] == 0 and not incomplete and loss["received"] > 0
+    lost_ok = loss["lost"] == 0 and not incomplete and loss["received"] > 0 and bag_ok
     print(f"\nzero lost {VERDICT[lost_ok]}  rate {VERDICT[rate_ok]}  p99 {VERDICT[p99_ok]}  "
           f"=> {VERDICT[lost_ok and rate_ok and p99_ok]}   (logs in {work})")
     return 0

@@ -403,3 +403,28 @@ def test_bad_parameter_file_one_line_error(spawn, tmp_path, node, changes, named
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1, err
     assert lines[0].startswith(f'{node}: error: {named}:'), lines[0]
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(120)
+def test_real_time_run_loses_no_sample(spawn, tmp_path):
+    """Real time (1 kHz, deadline-scheduled): the learner gets every sample of every period.
+
+    Only completeness is asserted; rate and jitter are measured by bench/realtime.py.
+    """
+    import sys
+
+    from ham_rc_learner.results import read_periods_csv
+
+    out = tmp_path / 'rt'
+    cmd = [sys.executable, '-m', 'ham_rc_learner.cli', 'run', str(CONFIG), '--out', str(out),
+           '--ros-arg=-p', '--ros-arg=supervisor:max_periods:=3', '--timeout', '90', '--quiet']
+    proc = spawn(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    output, _ = proc.communicate(timeout=110)
+    assert proc.returncode == 0, output
+    reports = read_periods_csv(out / 'periods.csv')
+    assert [r.period for r in reports] == [1, 2, 3]
+    assert all(r.cost is not None for r in reports), 'a period was incomplete (samples lost)'
+    learner_log = (out / 'logs' / 'learner.log').read_text()
+    assert 'incomplete' not in learner_log, learner_log

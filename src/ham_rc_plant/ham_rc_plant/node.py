@@ -232,10 +232,15 @@ class PlantNode(Node):
         with self._lock:
             self._lock.notify_all()
         self._thread.join(timeout=2.0)
-        # Let reliable subscribers receive what is still in flight before the node goes.
-        for pub in (self.pub_js, self.pub_events, self.pub_clock):
-            if pub is not None:
-                pub.wait_for_all_acked(Duration(seconds=1.0))
+        # Let reliable subscribers receive what is still in flight before the node goes (only
+        # possible while the context lives: after SIGINT/SIGTERM rclpy has shut it down).
+        if rclpy.ok(context=self.context):
+            for pub in (self.pub_js, self.pub_events, self.pub_clock):
+                if pub is not None:
+                    try:
+                        pub.wait_for_all_acked(Duration(seconds=1.0))
+                    except Exception:  # noqa: BLE001 - the context went away meanwhile
+                        break
         path = self.get_parameter("timing_report").value
         if path and self.clock_rt is not None and (stats := self.clock_rt.stats()) is not None:
             Path(path).write_text(json.dumps(stats.__dict__, indent=2) + "\n")
