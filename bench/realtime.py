@@ -241,13 +241,20 @@ def main(argv: list[str] | None = None) -> int:
         probe.close()
         rclpy.try_shutdown()
 
-    stats = json.loads(timing.read_text()) if timing.exists() else None
+    report = json.loads(timing.read_text()) if timing.exists() else None
+    # the plant's whole life, and the same after its first 2 s (discovery, first matches)
+    whole = report
+    stats = (report or {}).get("after_warmup_2s") or report
     loss = sample_loss(probe.stamps)
     log = (work / "learner.log").read_text(errors="replace")
     incomplete = [(int(m[1]), int(m[2]), int(m[3])) for m in INCOMPLETE.finditer(log)]
     complete = sum(c is not None and math.isfinite(c) for c in probe.reports.values())
 
-    print(f"\n[1] plant timing (timing_report, {stats['samples'] if stats else 0} samples)")
+    print(f"\n[1] plant timing (timing_report after its first 2 s, {stats['samples'] if stats else 0}"
+          " samples)")
+    if whole is not None and whole is not stats:
+        print(f"    whole life incl. start-up: p99 {whole['p99_ms']:.3f} ms, max {whole['max_ms']:.3f}"
+              f" ms, late {whole['late']}")
     rate_ok = p99_ok = False
     if stats is None:
         print("    no timing report written (plant did not shut down cleanly?)")

@@ -17,6 +17,7 @@ All logic is in :class:`~ham_rc_plant.player.PeriodPlayer`; this is the ROS adap
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import sys
@@ -145,6 +146,10 @@ class PlantNode(Node):
         # The executor thread (feed-forward decoding, parameter services) must not hold the GIL
         # for the default 5 ms while a sample is due.
         sys.setswitchinterval(0.0002)
+        # Everything allocated so far is long-lived: keep the cyclic GC from walking it (a full
+        # collection over the plant's arrays and ROS objects stalls a sample for milliseconds).
+        gc.collect()
+        gc.freeze()
         priority = int(self.values["realtime_priority"])
         if priority > 0:
             try:
@@ -243,7 +248,10 @@ class PlantNode(Node):
                         break
         path = self.get_parameter("timing_report").value
         if path and self.clock_rt is not None and (stats := self.clock_rt.stats()) is not None:
-            Path(path).write_text(json.dumps(stats.__dict__, indent=2) + "\n")
+            # The first 2 s (DDS discovery, first matches, imports on first use) apart as well.
+            steady = self.clock_rt.stats(skip=int(2 * self.rate_hz))
+            report = {**stats.__dict__, "after_warmup_2s": steady.__dict__ if steady else None}
+            Path(path).write_text(json.dumps(report, indent=2) + "\n")
 
 
 def _drop_ranges(values: list[float]) -> list[tuple[int, int]]:

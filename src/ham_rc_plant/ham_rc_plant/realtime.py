@@ -42,7 +42,6 @@ class DeadlineClock:
         self.n = 0
         self._times = np.zeros(keep, dtype=np.int64)
         self._count = 0
-        self._late = 0
 
     def wait_next(self) -> int:
         """Block until the next deadline; return how late we woke up, in nanoseconds."""
@@ -57,24 +56,24 @@ class DeadlineClock:
         while now < deadline:
             now = time.monotonic_ns()
         lateness = now - deadline
-        if lateness > self.period_ns:
-            self._late += 1
         if self._count < len(self._times):
             self._times[self._count] = now
             self._count += 1
         return lateness
 
-    def stats(self) -> TimingStats | None:
-        """Return statistics over the recorded samples (None before two samples)."""
-        t = self._times[: self._count]
+    def stats(self, skip: int = 0) -> TimingStats | None:
+        """Return statistics over the recorded samples after the first ``skip`` (None if < 2)."""
+        t = self._times[skip: self._count]
         if len(t) < 2:
             return None
         dt = np.diff(t) / 1e6
+        deadlines = self.start_ns + (np.arange(skip, self._count) + 1) * self.period_ns
+        late = int(np.sum(t - deadlines > self.period_ns))
         return TimingStats(
             samples=len(t),
             mean_rate_hz=(len(t) - 1) / ((t[-1] - t[0]) / 1e9),
             p50_ms=float(np.percentile(dt, 50)),
             p99_ms=float(np.percentile(dt, 99)),
             max_ms=float(dt.max()),
-            late=self._late,
+            late=late,
         )
