@@ -68,7 +68,7 @@ run: $(STAMP)
 	$(RUN_CMD)
 
 bench: $(STAMP)
-	@set -- $(wildcard bench/*.py); [ $$# -gt 0 ] || echo "no bench/*.py yet"; \
+	@set -- $(filter-out bench/proc_meter.py,$(wildcard bench/*.py)); [ $$# -gt 0 ] || echo "no bench/*.py yet"; \
 	for f; do echo ">>> $$f"; $(PY) "$$f"; done
 
 # The top-level requirements; everything else in the lock is transitive.

@@ -45,6 +45,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from ham_rc_msgs_py import names, qos
+from proc_meter import Meter
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, time_ns
 
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
@@ -53,41 +54,6 @@ NODES = {"plant": "ham_rc_plant.node", "learner": "ham_rc_learner.learner_node",
 TARGET_HZ, RATE_TOL, TARGET_P99_MS = 1000.0, 1e-3, 1.5
 INCOMPLETE = re.compile(r"period (\d+) incomplete: (\d+)/(\d+) samples")
 VERDICT = {True: "PASS", False: "FAIL"}
-
-
-class Meter:
-    """CPU time (utime + stime of /proc/PID/stat) and run-queue wait (runnable, no CPU free:
-    schedstat of each thread) of one process, from a first reading to the latest one."""
-
-    def __init__(self, pid: int) -> None:
-        self.pid = pid
-        self.first: tuple[float, float, dict[str, float]] | None = None
-        self.last = (0.0, 0.0)
-        self.waits: dict[str, float] = {}
-
-    def read(self, start: bool = True) -> None:
-        """Take a reading (the first one once ``start`` is set); skip it if the process is gone."""
-        try:
-            with open(f"/proc/{self.pid}/stat") as fh:
-                f = fh.read().rsplit(")", 1)[1].split()
-            waits = {s.parent.name: int(s.read_text().split()[1]) / 1e9
-                     for s in Path(f"/proc/{self.pid}/task").glob("*/schedstat")}
-        except (OSError, IndexError, ValueError):
-            return
-        now, cpu = time.monotonic(), (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
-        self.last = (now, cpu)
-        self.waits.update(waits)  # threads that have ended keep their last value
-        if start and self.first is None:
-            self.first, self.waits = (now, cpu, waits), dict(waits)
-
-    def shares(self) -> tuple[float, float] | None:
-        """Return (CPU %, run-queue wait %) of one core over the window (None if empty)."""
-        if self.first is None or self.last[0] <= self.first[0]:
-            return None
-        t0, c0, w0 = self.first
-        span = self.last[0] - t0
-        wait = sum(w - w0.get(tid, 0.0) for tid, w in self.waits.items())
-        return 100.0 * (self.last[1] - c0) / span, 100.0 * wait / span
 
 
 class Probe:
