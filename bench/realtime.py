@@ -94,6 +94,23 @@ class Probe:
         self.node.destroy_node()
 
 
+def machine_gaps(seconds: float = 5.0) -> list[float]:
+    """Stalls > 1 ms that a plain busy loop sees on this machine (ms), before any node runs.
+
+    A loop that only reads the monotonic clock is stalled only by the kernel or the hypervisor;
+    no user-space scheduler can give a better p99 than the machine's own stalls allow.
+    """
+    gaps: list[float] = []
+    prev = time.monotonic_ns()
+    end = prev + int(seconds * 1e9)
+    while prev < end:
+        now = time.monotonic_ns()
+        if now - prev > 1_000_000:
+            gaps.append((now - prev) / 1e6)
+        prev = now
+    return gaps
+
+
 def start_nodes(env: dict[str, str], logs: Path, timing: Path,
                 priority: int = 0, bag: Path | None = None) -> dict[str, subprocess.Popen]:
     children = {}
@@ -173,6 +190,10 @@ def main(argv: list[str] | None = None) -> int:
           f"  executor {args.executor}  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}")
     print(f"config {CONFIG.name}, {args.seconds:g} s from the first sample; the probe subscriber "
           f"(events executor, in this process) adds a fourth 1 kHz consumer's load")
+
+    gaps = machine_gaps()
+    print(f"machine baseline: a plain busy loop saw {len(gaps)} stalls > 1 ms in 5 s "
+          f"({len(gaps) / 5:.1f}/s), longest {max(gaps, default=0.0):.1f} ms — a floor for any p99")
 
     work = Path(tempfile.mkdtemp(prefix="ham_rc_rt_"))
     timing = work / "timing.json"
