@@ -41,7 +41,7 @@ from rosbags.typesys import Stores, get_typestore
 from ham_rc_learner.config import ExperimentConfig, config_from_parameters
 from ham_rc_learner.procedure import PeriodPlan, PeriodResult, RepetitiveProcedure
 from ham_rc_learner.twin import ExperimentResult, simulate
-from ham_rc_msgs_py import names
+from ham_rc_msgs_py import bag, names
 from ham_rc_msgs_py.conversions import (
     Feedforward,
     feedforward_to_msg,
@@ -59,17 +59,7 @@ STORE = get_typestore(Stores.ROS2_JAZZY)
 #: Epoch of a real-time plant (its clock at start): 2025-12-11T05:48:20Z.
 REAL_TIME_EPOCH_NS = 1_765_432_100_000_000_000
 
-_TYPES = {
-    names.JOINT_STATES: "sensor_msgs/msg/JointState",
-    names.CLOCK: "rosgraph_msgs/msg/Clock",
-    names.FEEDFORWARD: "std_msgs/msg/Float64MultiArray",
-    names.PLANT_EVENTS: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.PLAN: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.PERIOD_RESULT: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.PERIOD_REPORT: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.SUPERVISOR_STATE: "diagnostic_msgs/msg/DiagnosticStatus",
-    "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
-}
+_TYPES = bag.TOPIC_TYPES  # the recorder's own table
 
 
 def config_text(path: Path, **sections: dict[str, Any]) -> str:

@@ -101,3 +101,22 @@ def test_simulate_command_bad_config_is_one_line_error(tmp_path: Path, capsys) -
     assert main(["simulate", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "period_s" in err and len(err.splitlines()) == 1
+
+
+def test_simulate_command_fault_exits_1_and_keeps_results(tmp_path: Path, capsys) -> None:
+    """A gain far too large trips the plant's watchdog in the twin too: exit 1, results kept."""
+    import yaml
+
+    tree = yaml.safe_load((CONFIG_DIR / "tracking.yaml").read_text())
+    tree["supervisor"]["ros__parameters"]["gain"] = 5e6
+    tree["plant"]["ros__parameters"]["max_position"] = 1.5
+    path = tmp_path / "wild.yaml"
+    path.write_text(yaml.safe_dump(tree))
+    out = tmp_path / "o"
+    assert main(["simulate", str(path), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "watchdog" in err or "beyond" in err, err
+    assert len(err.splitlines()) == 1
+    reports = read_periods_csv(out / "periods.csv")
+    assert reports and reports[0].cost == pytest.approx(0.9375)
+    assert json.loads((out / "summary.json").read_text())["fault"]

@@ -33,7 +33,7 @@ def format_progress(report: PeriodReport, total: int) -> str:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from ham_rc_learner.twin import RestTimeout, simulate, write_results
+    from ham_rc_learner.twin import simulate, write_results
 
     config = load_config(args.config)
     total = config["max_periods"]
@@ -43,11 +43,12 @@ def _simulate(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(format_progress(report, total), flush=True)
 
-    try:
-        result = simulate(config, on_report=show)
-    except RestTimeout as exc:
-        raise UserError(str(exc)) from None
+    result = simulate(config, on_report=show)
     write_results(result, args.out)
+    if result.fault is not None:
+        print(f"ham-rc simulate: error: fault: {result.fault}; kept {args.out}/periods.csv",
+              file=sys.stderr)
+        return 1
     elapsed = time.perf_counter() - started
     summary = result.summary()
     print(

@@ -22,7 +22,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -437,7 +437,3 @@ def parse_nodes(text: str) -> tuple[str, ...]:
                          f", got {text!r}" + (" (record with --record BAG)" if "recorder" in nodes
                                               else ""))
     return nodes
-
-
-def sequence_arg(values: Sequence[str] | None) -> tuple[str, ...]:
-    return tuple(values or ())

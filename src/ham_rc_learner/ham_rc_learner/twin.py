@@ -29,7 +29,8 @@ __all__ = ["RestTimeout", "ExperimentResult", "simulate", "write_results"]
 
 
 class RestTimeout(RuntimeError):
-    """The experiment stopped on a fault (watchdog, rest too long, refused input)."""
+    """A rest did not reach ‖x‖ < b in time (raised by the baselines' loop; :func:`simulate`
+    reports every fault, this one included, in :attr:`ExperimentResult.fault` instead)."""
 
 
 @dataclass
