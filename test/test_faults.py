@@ -808,7 +808,9 @@ def test_learner_sigkill_restart_from_checkpoint(launch, tmp_path):
         step = ('phase', 'action', 'base', 'perturbed', 'gain')
         assert reports[p]['cost'] is None, reports[p]
         assert [ros.plan(p + 1)[k] for k in step] == [ros.plan(p)[k] for k in step]
-        assert rel_diff(reports[n]['cost'], twin.reports[-1].cost) < 0.01
+        # Not worse than an uninterrupted run by more than 1 %. It may end better: the repeated
+        # step starts from another rest state, and the paper's freeze rule then fires later.
+        assert reports[n]['cost'] <= 1.01 * twin.reports[-1].cost, (reports[n], twin.reports[-1])
     if detected_s > DEGRADED_WITHIN_S:
         pytest.xfail(f'product limitation: learner loss reported after {detected_s:.1f} s, not '
                      f'within {DEGRADED_WITHIN_S:g} s: the supervisor polls count_publishers, '
