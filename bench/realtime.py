@@ -1,7 +1,7 @@
 """Plant + learner + supervisor in real time at 1 kHz: a benchmark, not a test.
 
 Starts the three nodes on ``config/tracking.yaml`` in real time, each a separate process in its
-own process group, in an isolated DDS domain (``ROS_DOMAIN_ID`` from the pid, localhost
+own process group, in an isolated DDS domain (``ROS_DOMAIN_ID`` reserved by a file lock, localhost
 discovery), lets them run ``--seconds`` from the first sample, and measures:
 
 1. the plant's own sample timing (its ``timing_report``, over the plant's whole life): mean
@@ -46,6 +46,9 @@ from sensor_msgs.msg import JointState
 
 from ham_rc_msgs_py import names, qos
 from proc_meter import Meter
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, time_ns
 
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
@@ -179,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--executor", choices=("events", "single", "multi"), default="events",
                         help="HAM_RC_EXECUTOR of the nodes (default events)")
     args = parser.parse_args(argv)
-    domain = 101 + os.getpid() % 100
+    (domain,) = reserve_domains()  # a domain no concurrent run holds
     for var in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
         os.environ.pop(var, None)
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")

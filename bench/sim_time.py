@@ -2,7 +2,7 @@
 
 For each executor (``HAM_RC_EXECUTOR`` = events, single, multi) runs
 ``ham-rc run config/tracking.yaml --sim-time`` with ``supervisor:max_periods:=N`` (``--periods``,
-default 12) in an isolated DDS domain (``ROS_DOMAIN_ID`` from the pid, localhost discovery), and
+default 12) in an isolated DDS domain (``ROS_DOMAIN_ID`` reserved by a file lock, localhost discovery), and
 reports:
 
 1. the real-time factor RTF = simulated s / wall s, where simulated s = t0 of the last report +
@@ -39,6 +39,9 @@ import yaml
 
 from ham_rc_learner.config import load_config
 from proc_meter import Meter
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
 from ham_rc_learner.procedure import PeriodReport
 from ham_rc_learner.results import read_periods_csv
 
@@ -158,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     executors = [e.strip() for e in args.executors.split(",") if e.strip()]
     timeout_s = args.timeout or 60.0 + 20.0 * args.periods
-    domain = 101 + os.getpid() % 100
+    (domain,) = reserve_domains()  # a domain no concurrent run holds
     env = {k: v for k, v in os.environ.items()
            if k not in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")}
     env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",

@@ -5,8 +5,9 @@ rclpy, so every participant of this run (in-process or in a child started with
 the ``ros_env`` environment) only ever meets the other participants of the run:
 
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: no discovery beyond this host;
-* ``ROS_DOMAIN_ID``: ``$HAM_RC_TEST_DOMAIN_ID`` if set, else ``1 + pid % 100``,
-  so two test runs on one machine (e.g. CI and a developer) don't mix;
+* ``ROS_DOMAIN_ID``: ``$HAM_RC_TEST_DOMAIN_ID`` if set, else a domain reserved with a
+  file lock (``ros_domain.reserve_domains``), so two concurrent test runs on one machine
+  (e.g. CI and a developer) never share one;
 * ``RMW_IMPLEMENTATION=rmw_fastrtps_cpp``: the RMW that requirements.lock installs.
 
 Child processes go through the ``spawn`` fixture: each starts in its own
@@ -23,10 +24,11 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_domain import reserve_domains
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ['ROS_DOMAIN_ID'] = (os.environ.get('HAM_RC_TEST_DOMAIN_ID')
-                               or str(1 + os.getpid() % 100))
+                               or str(reserve_domains()[0]))
 os.environ['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
 for _var in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS'):  # would widen or warn
     os.environ.pop(_var, None)

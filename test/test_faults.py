@@ -53,6 +53,7 @@ from ham_rc_msgs_py.conversions import (
     record_from_msg,
 )
 from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener, node_cmd, tail, wait_until
+from ros_domain import reserve_domains
 
 SUPERVISOR = names.SUPERVISOR_NODE
 #: Wall-clock allowance for one sim-time period (4 s + rest ≈ 0.7 s on 2 cores), generous.
@@ -970,9 +971,8 @@ class DomainProbe:
 @pytest.mark.ros
 @pytest.mark.timeout(150)
 def test_two_runs_in_two_domains_are_independent(spawn, ros_env, tmp_path):
-    own = int(ros_env['ROS_DOMAIN_ID'])  # conftest: 1..100
-    domain_a = 101 + os.getpid() % 60
-    domain_b = domain_a + 60  # <= 220, below Fast DDS' 232
+    own = int(ros_env['ROS_DOMAIN_ID'])  # conftest: reserved for this run
+    domain_a, domain_b = reserve_domains(2)
     assert len({own, domain_a, domain_b}) == 3
     periods = {'a': 3, 'b': 5}
 
