@@ -10,7 +10,7 @@ same Δt / t0 bookkeeping. Compared, over ``--periods`` periods (default 120):
 3. ``Arimoto PD``: ū ← ū + Γ_p e_{k+1} + Γ_d ė_{k+1}, e = y_d − y of the last period, ė by
    central differences on the sample grid, one sample ahead (relative degree on the ZOH grid),
    every period a learning period, frozen on the first cost increase as the paper's rule does
-   (``ham_rc_learner.baselines.simulate_arimoto``); the gains are the best of a grid search
+   (``ham_rc_learner.core.baselines.simulate_arimoto``); the gains are the best of a grid search
    printed first, ranked by periods to 100× reduction, then to 1000×, then best cost;
 4. ``Arimoto PD, no freeze``: the same gains, learning in every period whatever the cost;
 5. ``Arimoto PD, lead 0``: the same gains without the one-sample shift, with and without the
@@ -44,9 +44,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ham_rc_learner.baselines import ArimotoGains, simulate_arimoto
-from ham_rc_learner.config import ExperimentConfig, config_from_parameters, load_config
-from ham_rc_learner.procedure import Phase
+from ham_rc_learner.core.baselines import ArimotoGains, simulate_arimoto
+from ham_rc_learner.core.config import ExperimentConfig, config_from_parameters, load_config
+from ham_rc_learner.core.procedure import Phase
 from ham_rc_learner.twin import ExperimentResult, RestTimeout, simulate
 
 ROOT = Path(__file__).resolve().parent.parent

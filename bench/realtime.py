@@ -52,8 +52,8 @@ from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, time_ns
 
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
-NODES = {"plant": "ham_rc_plant.node", "learner": "ham_rc_learner.learner_node",
-         "supervisor": "ham_rc_learner.supervisor_node"}
+NODES = {"plant": "ham_rc_plant.node", "learner": "ham_rc_learner.nodes.learner",
+         "supervisor": "ham_rc_learner.nodes.supervisor"}
 TARGET_HZ, RATE_TOL, TARGET_P99_MS = 1000.0, 1e-3, 1.5
 INCOMPLETE = re.compile(r"period (\d+) incomplete: (\d+)/(\d+) samples")
 VERDICT = {True: "PASS", False: "FAIL"}
@@ -119,7 +119,7 @@ def start_nodes(env: dict[str, str], logs: Path, timing: Path,
     children = {}
     nodes = dict(NODES)
     if bag is not None:  # the recorder first, so that it hears every sample
-        nodes = {"recorder": "ham_rc_learner.recorder_node", **nodes}
+        nodes = {"recorder": "ham_rc_learner.nodes.recorder", **nodes}
     for name, module in nodes.items():
         cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
         if name == "plant":

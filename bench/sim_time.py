@@ -37,18 +37,18 @@ from pathlib import Path
 
 import yaml
 
-from ham_rc_learner.config import load_config
+from ham_rc_learner.core.config import load_config
 from proc_meter import Meter
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
 from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
-from ham_rc_learner.procedure import PeriodReport
-from ham_rc_learner.results import read_periods_csv
+from ham_rc_learner.core.procedure import PeriodReport
+from ham_rc_learner.core.results import read_periods_csv
 
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
 HAM_RC = str(Path(sys.executable).parent / "ham-rc")
-MODULES = {"ham_rc_plant.node": "plant", "ham_rc_learner.learner_node": "learner",
-           "ham_rc_learner.supervisor_node": "supervisor"}
+MODULES = {"ham_rc_plant.node": "plant", "ham_rc_learner.nodes.learner": "learner",
+           "ham_rc_learner.nodes.supervisor": "supervisor"}
 PROCESSES = ("ham-rc", "plant", "learner", "supervisor")
 TARGET_RTF = 5.0
 

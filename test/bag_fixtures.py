@@ -38,8 +38,8 @@ import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from ham_rc_learner.config import ExperimentConfig, config_from_parameters
-from ham_rc_learner.procedure import PeriodPlan, PeriodResult, RepetitiveProcedure
+from ham_rc_learner.core.config import ExperimentConfig, config_from_parameters
+from ham_rc_learner.core.procedure import PeriodPlan, PeriodResult, RepetitiveProcedure
 from ham_rc_learner.twin import ExperimentResult, simulate
 from ham_rc_msgs_py import bag, names
 from ham_rc_msgs_py.conversions import (

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ham_rc_learner.laws import inner, reverse
-from ham_rc_plant.arm import ArmParameters, ClosedLoopArm, PDPreFeedback
+from ham_rc_learner.core.laws import inner, reverse
+from ham_rc_plant.models.paper_two_link import ArmParameters, ClosedLoopArm, PDPreFeedback
 from ham_rc_plant.simulator import SampledPlant
 
 RATE = 1000.0

@@ -17,9 +17,11 @@ import numpy as np
 import pytest
 
 from bag_fixtures import STORE, config_text, joint_state, to_rosbags, twin_run, write_bag
-from ham_rc_learner.analysis import AnalysisError, analyze, bag_record, register
-from ham_rc_learner.procedure import Phase
-from ham_rc_learner.results import PERIODS_HEADER, read_periods_csv
+from ham_rc_learner.analysis.periods import AnalysisError
+from ham_rc_learner.analysis.report import analyze
+from ham_rc_learner.cli.analyze import register
+from ham_rc_learner.core.procedure import Phase
+from ham_rc_learner.core.results import PERIODS_HEADER, read_periods_csv
 from ham_rc_msgs_py import names
 from ham_rc_msgs_py.params import ConfigError, parse_parameter_text, read_parameter_file
 
@@ -237,19 +239,19 @@ def _truncated(bag: Path, dest: Path) -> Path:
 BAD_INPUTS = {
     "missing": (lambda tmp, run, bag: tmp / "nowhere", "no such bag"),
     "text file": (lambda tmp, run, bag: _write(tmp / "notes.txt", "hello"),
-                  "not a readable rosbag2 bag"),
+                  "not a bag: a rosbag2 bag is a directory"),
     "empty directory": (lambda tmp, run, bag: _mkdir(tmp / "empty"),
-                        "not a readable rosbag2 bag .*without metadata.yaml"),
+                        "not a rosbag2 bag \\(no metadata.yaml\\)"),
     "bad metadata": (lambda tmp, run, bag: _write(_mkdir(tmp / "m") / "metadata.yaml",
                                                   "[1, 2").parent,
-                     "not a readable rosbag2 bag .*Could not load YAML"),
+                     "invalid metadata.yaml .*Could not load YAML"),
     "truncated mcap": (lambda tmp, run, bag: _truncated(bag, tmp / "cut"),
-                       "not a readable rosbag2 bag|truncated or corrupt"),
+                       "truncated or damaged|truncated or corrupt"),
     "truncated sqlite3": (lambda tmp, run, bag: _truncated(
         write_bag(tmp / "b", run, storage="sqlite3"), tmp / "cut"),
-        "not a readable rosbag2 bag|truncated or corrupt"),
+        "truncated or damaged|truncated or corrupt|unreadable bag"),
     "storage file only": (lambda tmp, run, bag: next(bag.glob("*.mcap")),
-                          "no \\(or empty\\) custom data 'ham_rc.config_yaml'"),
+                          "give the bag directory, not its storage file"),
     "no joint states": (lambda tmp, run, bag: write_bag(tmp / "b", run,
                                                         omit_topics=[names.JOINT_STATES]),
                         "no messages on /joint_states"),
@@ -341,7 +343,7 @@ def test_bag_record_decodes_with_the_nodes_parsers() -> None:
     msg = record_to_msg("rest_ended", fields)
     raw = STORE.serialize_cdr(to_rosbags(msg), "diagnostic_msgs/msg/DiagnosticStatus")
     decoded = STORE.deserialize_cdr(raw, "diagnostic_msgs/msg/DiagnosticStatus")
-    assert bag_record(decoded) == record_from_msg(msg) == ("rest_ended", fields)
+    assert record_from_msg(decoded) == record_from_msg(msg) == ("rest_ended", fields)
 
 
 def test_parse_parameter_text_is_read_parameter_file() -> None:

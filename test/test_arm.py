@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ham_rc_plant.arm import ArmParameters, ClosedLoopArm, PDPreFeedback
+from ham_rc_plant.models.paper_two_link import ArmParameters, ClosedLoopArm, PDPreFeedback
 from ham_rc_plant.simulator import SampledPlant
 
 ARM = ArmParameters()

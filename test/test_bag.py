@@ -48,7 +48,7 @@ def play_cmd(*args: str) -> list[str]:
 
 
 def recorder_cmd(bag_path: Path, sim_time: bool = False, **params) -> list[str]:
-    cmd = [sys.executable, '-m', 'ham_rc_learner.recorder_node', '--ros-args',
+    cmd = [sys.executable, '-m', 'ham_rc_learner.nodes.recorder', '--ros-args',
            '--params-file', str(CONFIG), '-p', f'recorder:bag_path:={bag_path}',
            '-p', f'recorder:config_path:={CONFIG}']
     if sim_time:
@@ -114,7 +114,7 @@ class Listener:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
-        from ham_rc_learner.recorder_node import message_class
+        from ham_rc_msgs_py.interfaces import message_class
 
         self.context = Context()
         rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
@@ -157,7 +157,7 @@ class Listener:
 
 def first_sample_logged(log: Path) -> bool:
     """Whether the recorder wrote its first /joint_states (DDS matching can take seconds)."""
-    from ham_rc_learner.recorder_node import FIRST_MESSAGE
+    from ham_rc_learner.nodes.recorder import FIRST_MESSAGE
 
     return f'{FIRST_MESSAGE} {names.JOINT_STATES}' in log.read_text()
 
@@ -252,7 +252,7 @@ def test_custom_data_holds_the_config(recorded):
     _, record = recorded
     with bag.open_bag(record) as reader:
         custom = reader.custom_data
-        assert bag.custom_data(reader) == custom
+        assert reader.custom_data == custom
     assert custom[bag.KEY_CONFIG_YAML] == CONFIG.read_text()
     assert Path(custom[bag.KEY_CONFIG_PATH]).resolve() == CONFIG.resolve()
     assert custom[bag.KEY_SIM_TIME] == 'true'
@@ -514,13 +514,13 @@ def test_bad_bags_give_one_line_errors(small_bags, case, words):
         bag.open_bag(small_bags[case], require_topics=[names.JOINT_STATES]).close()
     assert one_line(str(info.value)) and words in str(info.value), str(info.value)
     # the commands raise the same BagError (the lead's main maps it to one line, exit 2)
-    func, args = cli_func('ham_rc_learner.bag_cli', 'bag', 'info', str(small_bags[case]))
+    func, args = cli_func('ham_rc_learner.cli.bag', 'bag', 'info', str(small_bags[case]))
     if case == 'no_js':
         assert func(args) == 0  # info does not require /joint_states
     else:
         with pytest.raises(bag.BagError):
             func(args)
-    func, args = cli_func('ham_rc_learner.play', 'play', str(small_bags[case]),
+    func, args = cli_func('ham_rc_learner.cli.play', 'play', str(small_bags[case]),
                           '--topics', names.JOINT_STATES)
     with pytest.raises(bag.BagError) as info:
         func(args)
@@ -530,7 +530,7 @@ def test_bad_bags_give_one_line_errors(small_bags, case, words):
 @pytest.mark.timeout(120)
 def test_repair_of_a_truncated_bag_and_of_non_bags(small_bags):
     truncated = small_bags['truncated']
-    func, args = cli_func('ham_rc_learner.bag_cli', 'bag', 'repair', str(truncated))
+    func, args = cli_func('ham_rc_learner.cli.bag', 'bag', 'repair', str(truncated))
     assert func(args) == 0
     with bag.open_bag(truncated) as reader:
         assert reader.custom_data[bag.KEY_CONFIG_YAML] == CONFIG.read_text()
@@ -574,7 +574,7 @@ def test_unwritable_bag_path_is_refused(spawn, tmp_path):
     code, err = _recorder_error(recorder_cmd(tmp_path / 'bad', storage='zip'), spawn, tmp_path)
     assert code == 2 and 'storage' in err, err
     # ham-rc run refuses before it starts anything
-    from ham_rc_learner.run import RunOptions, run_experiment
+    from ham_rc_learner.launcher import RunOptions, run_experiment
 
     for record in (existing, a_file / 'bag'):
         with pytest.raises(bag.BagError) as info:

@@ -1,4 +1,4 @@
-"""The Arimoto-type PD learning law of ham_rc_learner.baselines, in the repetitive framework."""
+"""The Arimoto-type PD learning law of ham_rc_learner.core.baselines, in the repetitive framework."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ham_rc_learner.baselines import ArimotoGains, arimoto_update, simulate_arimoto
-from ham_rc_learner.config import config_from_parameters, load_config
-from ham_rc_learner.procedure import Phase
+from ham_rc_learner.core.baselines import ArimotoGains, arimoto_update, simulate_arimoto
+from ham_rc_learner.core.config import config_from_parameters, load_config
+from ham_rc_learner.core.procedure import Phase
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 RATE = 1000.0

@@ -40,9 +40,9 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from conftest import start_process, stop_process_group
-from ham_rc_learner.config import config_from_parameters, load_config
-from ham_rc_learner.learner import ReversalLearner
-from ham_rc_learner.procedure import PeriodResult, RepetitiveProcedure
+from ham_rc_learner.core.config import config_from_parameters, load_config
+from ham_rc_learner.core.memory import ReversalLearner
+from ham_rc_learner.core.procedure import PeriodResult, RepetitiveProcedure
 from ham_rc_learner.twin import simulate
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import (

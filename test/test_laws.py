@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ham_rc_learner.laws import OptimalCost, TrackingCost, inner, perturbed_input, reverse, updated_input
-from ham_rc_learner.learner import ReversalLearner
-from ham_rc_learner.procedure import (
+from ham_rc_learner.core.laws import OptimalCost, TrackingCost, inner, perturbed_input, reverse, updated_input
+from ham_rc_learner.core.memory import ReversalLearner
+from ham_rc_learner.core.procedure import (
     PeriodResult,
     ProcedureSettings,
     RepetitiveProcedure,
     StopRule,
 )
-from ham_rc_learner.references import window
+from ham_rc_learner.core.references import window
 
 RATE = 20.0
 N = 40

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ham_rc_learner.procedure import (
+from ham_rc_learner.core.procedure import (
     Action,
     Phase,
     PeriodResult,

@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from conftest import _group_alive, start_process, stop_process_group
-from ham_rc_learner.config import config_from_parameters, load_config
+from ham_rc_learner.core.config import config_from_parameters, load_config
 from ham_rc_learner.twin import simulate
 from ham_rc_msgs_py import names
 from ham_rc_msgs_py.params import SCHEMA
@@ -415,7 +415,7 @@ def test_real_time_run_loses_no_sample(spawn, tmp_path):
     """
     import sys
 
-    from ham_rc_learner.results import read_periods_csv
+    from ham_rc_learner.core.results import read_periods_csv
 
     out = tmp_path / 'rt'
     cmd = [sys.executable, '-m', 'ham_rc_learner.cli', 'run', str(CONFIG), '--out', str(out),

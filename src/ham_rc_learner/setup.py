@@ -20,9 +20,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'learner = ham_rc_learner.learner_node:main',
-            'supervisor = ham_rc_learner.supervisor_node:main',
-            'recorder = ham_rc_learner.recorder_node:main',
+            'learner = ham_rc_learner.nodes.learner:main',
+            'supervisor = ham_rc_learner.nodes.supervisor:main',
+            'recorder = ham_rc_learner.nodes.recorder:main',
             'ham-rc = ham_rc_learner.cli:main',
         ],
     },

@@ -2,8 +2,8 @@
 
 The plant is driven by the plant node's own :class:`~ham_rc_plant.player.PeriodPlayer`
 (sample-exact periods, rest condition ‖x‖ < b, input saturation, watchdog), the learner by
-the learner node's :class:`~ham_rc_learner.learner.ReversalLearner` and the procedure by the
-supervisor's :class:`~ham_rc_learner.procedure.RepetitiveProcedure`. Events happen in the
+the learner node's :class:`~ham_rc_learner.core.memory.ReversalLearner` and the procedure by the
+supervisor's :class:`~ham_rc_learner.core.procedure.RepetitiveProcedure`. Events happen in the
 order the distributed sim-time run produces them: the player plays period n; its output buffer
 gives the cost; the procedure plans period n + 1, whose input is queued at once; the plant
 rests (ū ≡ 0) until ‖x‖ < b, which closes period n's report with Δt (eq. 9); period n + 1
@@ -18,17 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ham_rc_learner.config import ExperimentConfig
-from ham_rc_learner.learner import ReversalLearner
-from ham_rc_learner.procedure import PeriodPlan, PeriodReport, PeriodResult, RepetitiveProcedure
-from ham_rc_learner.results import summarize, write_periods_csv, write_summary, write_trajectories
+from ham_rc_learner.core.config import ExperimentConfig
+from ham_rc_learner.core.memory import ReversalLearner
+from ham_rc_learner.core.procedure import PeriodPlan, PeriodReport, PeriodResult, RepetitiveProcedure
+from ham_rc_learner.core.results import summarize, write_periods_csv, write_summary, write_trajectories
 from ham_rc_plant.factory import player_from_parameters
 from ham_rc_plant.player import Command
+from ham_rc_msgs_py.errors import HamRcError
 
 __all__ = ["RestTimeout", "ExperimentResult", "simulate", "write_results"]
 
 
-class RestTimeout(RuntimeError):
+class RestTimeout(HamRcError):
     """A rest did not reach ‖x‖ < b in time (raised by the baselines' loop; :func:`simulate`
     reports every fault, this one included, in :attr:`ExperimentResult.fault` instead)."""
 

@@ -25,6 +25,8 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from ham_rc_msgs_py.errors import MessageError
+
 __all__ = [
     "MessageError",
     "Feedforward",
@@ -44,10 +46,6 @@ __all__ = [
 HEADER = ("period", "error_bound", "phase_code", "n_samples")
 PHASE_CODES = {"base": 0, "perturbed": 1, "frozen": 2}
 _PHASES = {v: k for k, v in PHASE_CODES.items()}
-
-
-class MessageError(ValueError):
-    """A message does not have the form ham_rc expects; the text says what is wrong."""
 
 
 # -- feed-forward --------------------------------------------------------------------------

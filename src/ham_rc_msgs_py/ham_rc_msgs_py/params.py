@@ -17,6 +17,8 @@ from typing import Any
 
 import yaml
 
+from ham_rc_msgs_py.errors import ConfigError
+
 __all__ = [
     "SHARED",
     "NODES",
@@ -33,10 +35,6 @@ __all__ = [
 
 SHARED = "/**"
 NODES = ("plant", "learner", "supervisor")
-
-
-class ConfigError(ValueError):
-    """A configuration is malformed; the message names the offending key."""
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ham_rc_plant.arm import ArmParameters, ClosedLoopArm, PDPreFeedback
+from ham_rc_plant.models.paper_two_link import ArmParameters, ClosedLoopArm, PDPreFeedback
 from ham_rc_plant.player import PeriodPlayer
 from ham_rc_plant.simulator import SampledPlant
 

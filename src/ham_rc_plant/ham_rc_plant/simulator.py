@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ham_rc_plant.arm import ClosedLoopArm
+from ham_rc_plant.models.paper_two_link import ClosedLoopArm
 
 __all__ = ["PlantSample", "SampledPlant", "state_norm"]
 

@@ -4,7 +4,7 @@ Subscribes ``/joint_states`` (samples), ``/ham_rc/plant_events`` (where each per
 and ``/ham_rc/plan`` (what the supervisor wants next); publishes the next period's ū on
 ``/ham_rc/feedforward`` and each period's cost and completeness on ``/ham_rc/period_result``.
 In sim time it acknowledges samples on ``/ham_rc/ack/learner`` so the plant never outruns it.
-All the numerics are the core's (:class:`~ham_rc_learner.learner.ReversalLearner`).
+All the numerics are the core's (:class:`~ham_rc_learner.core.memory.ReversalLearner`).
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt64
 
-from ham_rc_learner.buffer import PeriodBuffer, PeriodOutcome
-from ham_rc_learner.config import ExperimentConfig
-from ham_rc_learner.learner import LearnerError, ReversalLearner
-from ham_rc_learner.procedure import Action, Phase, PeriodPlan
+from ham_rc_learner.core.buffer import PeriodBuffer, PeriodOutcome
+from ham_rc_learner.core.config import ExperimentConfig
+from ham_rc_learner.core.memory import LearnerError, ReversalLearner
+from ham_rc_learner.core.procedure import Action, Phase, PeriodPlan
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import (
     Feedforward,

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ham_rc_learner.laws import OptimalCost, ReversalCost, TrackingCost
-from ham_rc_learner.procedure import FreezeReplay, ProcedureSettings, StopRule
-from ham_rc_learner.references import (
+from ham_rc_learner.core.laws import OptimalCost, ReversalCost, TrackingCost
+from ham_rc_learner.core.procedure import FreezeReplay, ProcedureSettings, StopRule
+from ham_rc_learner.core.references import (
     sample_times,
     samples_per_period,
     tracking_reference,

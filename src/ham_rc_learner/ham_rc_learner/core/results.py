@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ham_rc_learner.procedure import Phase, PeriodReport
+from ham_rc_learner.core.procedure import Phase, PeriodReport
 
 __all__ = ["PERIODS_HEADER", "write_periods_csv", "read_periods_csv", "summarize", "write_summary",
            "write_trajectories"]

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ham_rc_learner.config import ExperimentConfig
-from ham_rc_learner.procedure import FreezeReplay, PeriodReport, Phase
+from ham_rc_learner.core.config import ExperimentConfig
+from ham_rc_learner.core.procedure import FreezeReplay, PeriodReport, Phase
 from ham_rc_learner.twin import ExperimentResult, RestTimeout
 
 __all__ = ["ArimotoGains", "arimoto_update", "simulate_arimoto"]

@@ -2,7 +2,7 @@
 
 A plan names earlier periods by number (its ``base`` and ``perturbed`` periods); the learner
 keeps the inputs it produced and the outputs it measured for the periods that later plans may
-still name, and applies the reversal-based law of :mod:`ham_rc_learner.laws` to them.
+still name, and applies the reversal-based law of :mod:`ham_rc_learner.core.laws` to them.
 """
 
 from __future__ import annotations
@@ -13,13 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ham_rc_learner.laws import ReversalCost, perturbed_input, updated_input
-from ham_rc_learner.procedure import Action, PeriodPlan
+from ham_rc_learner.core.laws import ReversalCost, perturbed_input, updated_input
+from ham_rc_learner.core.procedure import Action, PeriodPlan
+from ham_rc_msgs_py.errors import HamRcError
 
 __all__ = ["LearnerError", "ReversalLearner"]
 
 
-class LearnerError(RuntimeError):
+class LearnerError(HamRcError):
     """A plan names data the learner does not have, or a buffer has the wrong shape."""
 
 

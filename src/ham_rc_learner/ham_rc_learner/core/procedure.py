@@ -2,7 +2,7 @@
 
 The machine never touches signals. It decides, period after period, *what* is applied
 (a :class:`PeriodPlan` naming earlier periods by number) and keeps the bookkeeping of Table 1
-(costs, ``t0``, ``Δt``). A :class:`~ham_rc_learner.learner.ReversalLearner` turns plans into
+(costs, ``t0``, ``Δt``). A :class:`~ham_rc_learner.core.memory.ReversalLearner` turns plans into
 inputs. Events drive it, so the offline twin and the ROS supervisor run the same object:
 
 * :meth:`RepetitiveProcedure.start` — Step 0: the first plan (period 1, base, ū = ū_init);
@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from enum import Enum
+from ham_rc_msgs_py.errors import HamRcError
 
 __all__ = [
     "Phase",
@@ -46,7 +47,7 @@ __all__ = [
 ]
 
 
-class ProcedureError(RuntimeError):
+class ProcedureError(HamRcError):
     """An event arrived that the procedure cannot accept in its current state."""
 
 

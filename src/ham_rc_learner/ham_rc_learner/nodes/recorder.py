@@ -22,7 +22,6 @@ and ``rate_hz`` (from the experiment config, to turn sample stamps into sample i
 
 from __future__ import annotations
 
-import importlib
 import struct
 import sys
 from typing import Any
@@ -37,10 +36,11 @@ from std_msgs.msg import UInt64
 
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.bag import STORAGES, TOPIC_TYPES, BagError, BagWriter, make_custom_data, topic_qos
+from ham_rc_msgs_py.interfaces import message_class
 from ham_rc_msgs_py.params import ConfigError
 from ham_rc_msgs_py.runtime import make_executor
 
-__all__ = ["FIRST_MESSAGE", "RECORDER_NODE", "RecorderNode", "main", "message_class", "to_bag_qos"]
+__all__ = ["FIRST_MESSAGE", "RECORDER_NODE", "RecorderNode", "main", "to_bag_qos"]
 
 RECORDER_NODE = "recorder"
 #: Logged (with the topic) when the first message of a topic is written; ham-rc run waits for
@@ -48,15 +48,6 @@ RECORDER_NODE = "recorder"
 FIRST_MESSAGE = "first message on"
 ACK_EVERY = 50
 _RECORD_DEPTH = 1000
-
-
-def message_class(msgtype: str) -> Any:
-    """The rclpy message class of ``pkg/msg/Name`` (ValueError if it is not installed)."""
-    try:
-        pkg, kind, name = msgtype.split("/")
-        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
-    except (ValueError, ImportError, AttributeError):
-        raise ValueError(f"message type {msgtype} is not installed") from None
 
 
 def _qos_time(duration: Any):

@@ -21,10 +21,7 @@ Exit status: 0 when played; 1 if the subscribers did not show up; bag problems r
 
 from __future__ import annotations
 
-import argparse
 import math
-import signal
-import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -33,14 +30,17 @@ from typing import Any
 
 from ham_rc_msgs_py import names
 from ham_rc_msgs_py.bag import BagError, open_bag, topic_qos
+from ham_rc_msgs_py.errors import HamRcError
 
-__all__ = ["PlayError", "PlayStats", "play_bag", "register"]
+__all__ = ["PlayError", "PlayStats", "play_bag", "playback_qos"]
 
 _PLAY_DEPTH = 10_000
 
 
-class PlayError(RuntimeError):
+class PlayError(HamRcError):
     """Playback could not run as asked (no subscribers in time); the message says why."""
+
+    exit_status = 1
 
 
 @dataclass
@@ -83,7 +83,7 @@ def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None =
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from ham_rc_learner.recorder_node import message_class
+    from ham_rc_msgs_py.interfaces import message_class
     from ham_rc_msgs_py.conversions import time_msg
 
     if not (rate > 0 and math.isfinite(rate)):
@@ -171,78 +171,3 @@ def _wait_for_subscribers(publishers: dict[str, Any], n: int, timeout_s: float,
             raise PlayError(f"fewer than {n} subscriber(s) on {', '.join(missing)} after "
                             f"{timeout_s:g} s")
         time.sleep(0.02)
-
-
-# -- command line ----------------------------------------------------------------------------
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
-
-
-def _nonnegative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value >= 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
-
-
-def register(subparsers: Any) -> None:
-    """Add ``ham-rc play`` to the subcommands (``func(args) -> int``)."""
-    p = subparsers.add_parser("play", help="republish the messages of a bag (like ros2 bag play)",
-                              description=__doc__.split("\n\n")[1])
-    p.add_argument("bag", type=Path, help="bag directory")
-    p.add_argument("--rate", type=_positive, default=1.0,
-                   help="speed factor: the bag's spacing is divided by it (default 1)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
-    p.add_argument("--loop", action="store_true", help="start over at the end until Ctrl-C")
-    p.add_argument("--clock", action="store_true",
-                   help="publish /clock with the bag time (the bag's own /clock is not replayed)")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                   help="wait until each played topic has N subscribers before starting")
-    p.add_argument("--wait-timeout", type=_positive, default=30.0, metavar="S",
-                   help="give up waiting for subscribers after S seconds (default 30)")
-    p.add_argument("--delay", type=_nonnegative, default=1.0, metavar="S",
-                   help="without --wait-for-subscribers: wait S seconds for discovery (default 1)")
-    p.add_argument("--start-offset", type=_nonnegative, default=0.0, metavar="S",
-                   help="start S seconds (bag time) after the bag's start")
-    p.add_argument("--duration", type=_positive, default=None, metavar="S",
-                   help="play only S seconds of bag time")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
-    p.set_defaults(func=_play)
-
-
-def _play(args: argparse.Namespace) -> int:
-    def show(topics: list[str], offset_s: float, seconds: float) -> None:
-        if not args.quiet:
-            print(f"ham-rc play: {', '.join(topics)}: {seconds:.3f} s of bag time from "
-                  f"{offset_s:.3f} s at rate {args.rate:g}{' (loop)' if args.loop else ''}",
-                  flush=True)
-
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        stats = play_bag(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
-                         clock=args.clock, wait_for_subscribers=args.wait_for_subscribers,
-                         wait_timeout_s=args.wait_timeout, delay_s=args.delay,
-                         start_offset_s=args.start_offset, duration_s=args.duration,
-                         on_start=show)
-    except PlayError as exc:
-        print(f"ham-rc play: error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-    if not args.quiet:
-        print(f"ham-rc play: published {stats.messages} messages on {len(stats.per_topic)} "
-              f"topics in {stats.wall_s:.2f} s", flush=True)
-    return 0
-
-
-def _raise_interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt

@@ -7,7 +7,7 @@ recomputed here). Children are stopped on completion, on Ctrl-C / SIGTERM, and a
 of them dies; the exit status says which of these happened.
 
 With ``record`` (``--record BAG``) a fourth child, the recorder, writes a bag of the run (see
-:mod:`ham_rc_learner.recorder_node`). It is started first, and the others only once its
+:mod:`ham_rc_learner.nodes.recorder`). It is started first, and the others only once its
 subscriptions are visible on the ROS graph, so it misses nothing of period 1; in sim time the
 plant waits for its acks too (``plant:sim_time_consumers:=[learner,recorder]``; a plant run
 elsewhere with ``--nodes`` must be given that parameter by hand). It is stopped last, after the
@@ -27,17 +27,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from ham_rc_learner.procedure import Phase, PeriodReport
-from ham_rc_learner.results import summarize, write_periods_csv, write_summary
+from ham_rc_learner.core.procedure import Phase, PeriodReport
+from ham_rc_learner.core.results import summarize, write_periods_csv, write_summary
+from ham_rc_msgs_py.errors import HamRcError
 
-__all__ = ["NODE_MODULES", "RunError", "RunOptions", "run_experiment"]
+__all__ = ["NODE_MODULES", "RunError", "RunInterrupted", "RunOptions", "SupervisorFault",
+           "run_experiment"]
 
 #: Executable module of each node (``python -m <module>`` is what ``ros2 run`` starts).
 NODE_MODULES = {
     "plant": "ham_rc_plant.node",
-    "learner": "ham_rc_learner.learner_node",
-    "supervisor": "ham_rc_learner.supervisor_node",
-    "recorder": "ham_rc_learner.recorder_node",
+    "learner": "ham_rc_learner.nodes.learner",
+    "supervisor": "ham_rc_learner.nodes.supervisor",
+    "recorder": "ham_rc_learner.nodes.recorder",
 }
 #: The nodes of the experiment itself (``--nodes`` picks among them; the recorder is ``record``).
 EXPERIMENT_NODES = ("plant", "learner", "supervisor")
@@ -45,8 +47,20 @@ EXPERIMENT_NODES = ("plant", "learner", "supervisor")
 RECORDER_READY_TIMEOUT_S = 30.0
 
 
-class RunError(RuntimeError):
+class RunError(HamRcError):
     """The distributed run failed (a child died, a timeout); the message says how."""
+
+    exit_status = 1
+
+
+class RunInterrupted(RunError):
+    """The run was stopped by Ctrl-C or SIGTERM."""
+
+    exit_status = 130
+
+
+class SupervisorFault(RunError):
+    """The supervisor reported a fault (the arm rests at ū = 0; the last good input is kept)."""
 
 
 @dataclass
@@ -178,17 +192,17 @@ def _recorder_ready(progress: _Progress) -> bool:
 
 
 def _wait_for_recorder(child: _Child, progress: _Progress, interrupted: list[int],
-                       log_path: Path) -> str | None:
-    """Wait until the recorder is up; return why not (a failure text) or None."""
+                       log_path: Path) -> RunError | None:
+    """Wait until the recorder is up; return why not (the failure) or None."""
     deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
     while not _recorder_ready(progress):
         if interrupted:
-            return "interrupted"
+            return RunInterrupted("interrupted")
         if child.process.poll() is not None:
-            return _child_failure(child, log_path)
+            return RunError(_child_failure(child, log_path))
         if time.monotonic() > deadline:
-            return (f"recorder did not subscribe within {RECORDER_READY_TIMEOUT_S:g} s "
-                    f"(log: {log_path})")
+            return RunError(f"recorder did not subscribe within {RECORDER_READY_TIMEOUT_S:g} s "
+                            f"(log: {log_path})")
         time.sleep(0.05)
     return None
 
@@ -197,7 +211,7 @@ def _wait_for_first_sample(recorder: _Child, plant: _Child, interrupted: list[in
                            log_path: Path, timeout_s: float = RECORDER_READY_TIMEOUT_S) -> None:
     """Real time: wait until the recorder writes /joint_states (DDS matching can take seconds)
     before the learner starts, so that period 1 (which waits for its input) is recorded."""
-    from ham_rc_learner.recorder_node import FIRST_MESSAGE
+    from ham_rc_learner.nodes.recorder import FIRST_MESSAGE
     from ham_rc_msgs_py import names
 
     marker = f"{FIRST_MESSAGE} {names.JOINT_STATES}"
@@ -361,7 +375,7 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport, int],
     interrupted: list[int] = []
     previous = {s: signal.signal(s, lambda sig, frame: interrupted.append(sig))
                 for s in (signal.SIGINT, signal.SIGTERM)}
-    failure: str | None = None
+    failure: RunError | None = None
     children: list[_Child] = []
     try:
         if options.record is not None:
@@ -384,23 +398,24 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport, int],
             if done:
                 break
             if fault is not None:
-                failure = f"supervisor fault: {fault} (the arm rests at ū = 0; last good input kept)"
+                failure = SupervisorFault(f"supervisor fault: {fault} (the arm rests at ū = 0; "
+                                          "last good input kept)")
                 time.sleep(0.5)  # let the last reports arrive
                 break
             if interrupted:
-                failure = "interrupted"
+                failure = RunInterrupted("interrupted")
                 break
             dead = [c for c in children if c.process.poll() is not None]
             if dead:
                 c = dead[0]
-                failure = _child_failure(c, options.out / "logs" / f"{c.name}.log")
+                failure = RunError(_child_failure(c, options.out / "logs" / f"{c.name}.log"))
                 break
             if options.timeout_s is not None and time.monotonic() - started > options.timeout_s:
-                failure = f"timed out after {options.timeout_s:g} s"
+                failure = RunError(f"timed out after {options.timeout_s:g} s")
                 break
             time.sleep(0.05)
     finally:
-        ended_well = failure is None or failure.startswith("supervisor fault")
+        ended_well = failure is None or isinstance(failure, SupervisorFault)
         if options.record is not None and options.sim_time and len(children) > 1 and ended_well:
             _wait_for_recorder_to_catch_up(progress, interrupted)
         _stop_children(children)
@@ -424,7 +439,7 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport, int],
                            {"bag": str(options.record), "bag_storage": options.storage}))
     write_summary(options.out / "summary.json", summary)
     if failure is not None:
-        raise RunError(failure)
+        raise type(failure)(f"{failure}; kept {options.out}/periods.csv")
     return summary
 
 

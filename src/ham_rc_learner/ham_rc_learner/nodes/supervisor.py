@@ -1,6 +1,6 @@
 """The supervisor node: the Step 0 / i(a) / i(b) procedure of §3.1, tuned through ROS.
 
-Runs the core's :class:`~ham_rc_learner.procedure.RepetitiveProcedure`. It sends each period's
+Runs the core's :class:`~ham_rc_learner.core.procedure.RepetitiveProcedure`. It sends each period's
 plan to the learner (``/ham_rc/plan``), takes the learner's cost (``/ham_rc/period_result``)
 and the plant's rest events (``/ham_rc/plant_events``: when ‖x‖ < b held again, hence Δt),
 and publishes one report per period (``/ham_rc/period_report``) and its state (latched
@@ -28,8 +28,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
 
-from ham_rc_learner.config import ExperimentConfig
-from ham_rc_learner.procedure import (
+from ham_rc_learner.core.config import ExperimentConfig
+from ham_rc_learner.core.procedure import (
     PeriodPlan,
     PeriodReport,
     PeriodResult,

@@ -1,0 +1,198 @@
+"""What a recorded bag holds, gathered for analysis: samples by index, events, inputs, records.
+
+:func:`read_recorded_run` opens the bag with :func:`ham_rc_msgs_py.bag.open_bag` (the one bag
+reader), takes the experiment config from its custom data, and collects the project topics of
+:data:`ham_rc_msgs_py.bag.TOPIC_TYPES` into a :class:`RecordedRun`. Joint states are indexed by
+sample, ``n = round((stamp − epoch_ns) · rate / 1e9)``, exactly as the learner does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ham_rc_learner.core.config import ExperimentConfig, config_from_parameters
+from ham_rc_msgs_py import bag, names
+from ham_rc_msgs_py.conversions import Feedforward, feedforward_from_msg, record_from_msg
+from ham_rc_msgs_py.errors import BagError, ConfigError, HamRcError, MessageError
+from ham_rc_msgs_py.params import merge_sections, parse_parameter_text
+
+__all__ = ["AnalysisError", "RecordedRun", "read_recorded_run", "REQUIRED_TOPICS"]
+
+#: Topics without which nothing can be recomputed.
+REQUIRED_TOPICS = (names.JOINT_STATES, names.PLANT_EVENTS, names.FEEDFORWARD)
+#: Topics analysis reads (the rest of the bag is left alone).
+_READ = (names.JOINT_STATES, names.PLANT_EVENTS, names.FEEDFORWARD, names.PLAN,
+         names.PERIOD_REPORT, names.SUPERVISOR_STATE)
+_BOOLEANS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
+
+
+class AnalysisError(HamRcError, ValueError):
+    """The input is not a ham_rc bag analyze can use; the message (one line) says why."""
+
+
+@dataclass
+class RecordedRun:
+    """The content of a ham_rc bag that analysis uses."""
+
+    path: Path
+    storage: str
+    message_count: int
+    config: ExperimentConfig
+    sim_time: bool | None
+    epoch_ns: int = 0
+    indices: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    positions: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
+    started: dict[int, dict[str, Any]] = field(default_factory=dict)
+    rests: dict[int, dict[str, Any]] = field(default_factory=dict)
+    watchdogs: list[dict[str, Any]] = field(default_factory=list)
+    rejected: list[dict[str, Any]] = field(default_factory=list)
+    clipped: list[dict[str, Any]] = field(default_factory=list)
+    feedforward: dict[int, Feedforward] = field(default_factory=dict)
+    plans: dict[int, dict[str, Any]] = field(default_factory=dict)
+    reports: dict[int, dict[str, Any]] = field(default_factory=dict)
+    states: list[dict[str, Any]] = field(default_factory=list)
+    ignored: dict[str, int] = field(default_factory=dict)
+    duplicates: int = 0
+
+    def ignore(self, what: str) -> None:
+        self.ignored[what] = self.ignored.get(what, 0) + 1
+
+
+def _config_from_custom(path: Path, custom: dict[str, str]) -> ExperimentConfig:
+    key = bag.KEY_CONFIG_YAML
+    text = custom.get(key)
+    if not text:
+        raise AnalysisError(
+            f"{path}: bag metadata has no (or empty) custom data {key!r} (the experiment "
+            "config); record with ham-rc run --record, and pass the bag directory")
+    source = f"{path}:{key}"
+    try:
+        return config_from_parameters(merge_sections(parse_parameter_text(text, source)), source)
+    except ConfigError as exc:
+        raise AnalysisError(f"{path}: the config in custom data {key!r} is invalid: {exc}") from None
+
+
+def read_recorded_run(path: str | Path) -> RecordedRun:
+    """Read the bag at ``path``; AnalysisError (one line) if it cannot be analysed."""
+    path = Path(path)
+    try:
+        with bag.open_bag(path) as reader:
+            custom = reader.custom_data
+            config = _config_from_custom(path, custom)
+            sim = custom.get(bag.KEY_SIM_TIME, "").strip().lower()
+            run = RecordedRun(path=path, storage=reader.storage_name,
+                              message_count=reader.message_count, config=config,
+                              sim_time=_BOOLEANS.get(sim))
+            connections = []
+            for conn in reader.connections:
+                if conn.topic not in _READ:
+                    continue
+                expected = bag.TOPIC_TYPES[conn.topic]
+                if conn.msgtype != expected:
+                    raise AnalysisError(f"{path}: {conn.topic} has type {conn.msgtype}, "
+                                        f"expected {expected}")
+                connections.append(conn)
+            present = {c.topic for c in connections if c.msgcount}
+            missing = [t for t in REQUIRED_TOPICS if t not in present]
+            if missing:
+                raise AnalysisError(f"{path}: bag has no messages on {', '.join(missing)} "
+                                    f"(needed: {', '.join(REQUIRED_TOPICS)})")
+            _collect(reader, connections, run)
+    except BagError as exc:
+        raise AnalysisError(str(exc)) from None
+    return run
+
+
+def _collect(reader: Any, connections: list[Any], run: RecordedRun) -> None:
+    joint_names = list(run.config["joint_names"])
+    columns: dict[tuple[str, ...], list[int]] = {}
+    stamps: list[int] = []
+    rows: list[list[float]] = []
+    for conn, timestamp, msg in bag.deserialized(reader, connections):
+        topic = conn.topic
+        if topic == names.JOINT_STATES:
+            key = tuple(msg.name)
+            cols = columns.get(key)
+            if cols is None:
+                cols = columns[key] = _joint_columns(key, joint_names)
+            position = msg.position
+            if len(position) <= max(cols):
+                run.ignore(f"joint states without {len(joint_names)} positions")
+                continue
+            stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            rows.append([float(position[c]) for c in cols])
+        elif topic == names.FEEDFORWARD:
+            try:
+                ff = feedforward_from_msg(msg, len(joint_names))
+            except MessageError as exc:
+                run.ignore(f"feed-forward ({exc})")
+                continue
+            run.feedforward[ff.period] = ff  # the last one sent for a period is what was played
+        else:
+            try:
+                kind, fields = record_from_msg(msg)
+            except MessageError as exc:
+                run.ignore(f"{topic} record ({exc})")
+                continue
+            _take_record(run, topic, kind, fields, timestamp)
+    q = np.array(rows, dtype=float).reshape(len(rows), len(joint_names))
+    _index_samples(run, np.asarray(stamps, dtype=np.int64), q)
+
+
+def _joint_columns(msg_names: tuple[str, ...], joint_names: list[str]) -> list[int]:
+    if all(n in msg_names for n in joint_names):
+        return [msg_names.index(n) for n in joint_names]
+    return list(range(len(joint_names)))  # unnamed (or differently named) joints: plant order
+
+
+def _take_record(run: RecordedRun, topic: str, kind: str, f: dict[str, Any],
+                 timestamp: int) -> None:
+    if topic == names.PLANT_EVENTS:
+        if kind == "period_started":
+            run.started.setdefault(f["period"], f)
+        elif kind == "rest_ended":
+            if f["period"] is not None:
+                run.rests.setdefault(f["period"], f)
+        elif kind == "watchdog":
+            run.watchdogs.append(f)
+        elif kind == "input_rejected":
+            run.rejected.append(f)
+        elif kind == "input_clipped":
+            run.clipped.append(f)
+    elif topic == names.PLAN and kind == "plan":
+        run.plans[f["period"]] = f
+    elif topic == names.PERIOD_REPORT and kind == "report":
+        run.reports[f["period"]] = f
+    elif topic == names.SUPERVISOR_STATE and kind == "state":
+        run.states.append(dict(f, _t=timestamp))
+
+
+def _index_samples(run: RecordedRun, stamps: np.ndarray, q: np.ndarray) -> None:
+    config = run.config
+    timed = list(run.started.values()) + list(run.rests.values())
+    if not run.started:
+        raise AnalysisError(f"{run.path}: no period_started events on {names.PLANT_EVENTS}")
+    epochs = {f["epoch_ns"] for f in timed}
+    if len(epochs) != 1:
+        raise AnalysisError(f"{run.path}: plant events disagree on epoch_ns {sorted(epochs)} "
+                            "(the plant restarted during the recording?)")
+    rates = {f["rate_hz"] for f in timed}
+    if rates != {config.rate_hz}:
+        raise AnalysisError(f"{run.path}: the plant ran at {sorted(rates)} Hz but the config "
+                            f"says rate_hz {config.rate_hz:g}")
+    counts = {f["n_samples"] for f in run.started.values()}
+    if counts != {config.n_samples}:
+        raise AnalysisError(f"{run.path}: the plant played {sorted(counts)} samples per period "
+                            f"but the config says {config.n_samples}")
+    run.epoch_ns = epochs.pop()
+    # n = round((stamp − epoch) · rate / 1e9), as conversions.sample_index (half to even).
+    n = np.round((stamps - run.epoch_ns) * config.rate_hz / 1e9).astype(np.int64)
+    order = np.argsort(n, kind="stable")
+    n, q = n[order], q[order]
+    unique, first = np.unique(n, return_index=True)
+    run.duplicates = len(n) - len(unique)
+    run.indices, run.positions = unique, q[first]

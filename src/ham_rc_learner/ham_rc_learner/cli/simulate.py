@@ -1,0 +1,50 @@
+"""``ham-rc simulate CONFIG --out DIR``: the whole experiment in one process (offline twin)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ham_rc_learner.cli.common import format_progress
+from ham_rc_learner.core.config import load_config
+from ham_rc_learner.core.procedure import PeriodReport
+
+__all__ = ["register"]
+
+
+def register(subparsers: Any) -> None:
+    """Add ``ham-rc simulate``."""
+    sim = subparsers.add_parser("simulate", help="run a whole experiment in-process (offline twin)")
+    sim.add_argument("config", type=Path, help="experiment config (a ROS 2 parameter file)")
+    sim.add_argument("--out", type=Path, required=True, help="output directory")
+    sim.add_argument("--quiet", action="store_true", help="no per-period progress")
+    sim.set_defaults(func=_simulate)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from ham_rc_learner.twin import simulate, write_results
+
+    config = load_config(args.config)
+    total = config["max_periods"]
+    started = time.perf_counter()
+
+    def show(report: PeriodReport) -> None:
+        if not args.quiet:
+            print(format_progress(report, total), flush=True)
+
+    result = simulate(config, on_report=show)
+    write_results(result, args.out)
+    if result.fault is not None:
+        print(f"ham-rc simulate: error: fault: {result.fault}; kept {args.out}/periods.csv",
+              file=sys.stderr)
+        return 1
+    elapsed = time.perf_counter() - started
+    summary = result.summary()
+    print(
+        f"{len(result.reports)} periods in {elapsed:.1f} s; cost {summary['initial_cost']:.6g} → "
+        f"{summary['final_cost']:.6g}; frozen at {summary['frozen_at']}; wrote {args.out}/"
+    )
+    return 0
