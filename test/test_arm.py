@@ -70,7 +70,7 @@ def test_energy_conserved_without_dissipation_or_input() -> None:
     e0 = system.energy(plant.state)
     energies = []
     for _ in range(5000):
-        plant.step(0.0, 0.0)
+        plant.step((0.0, 0.0))
         energies.append(system.energy(plant.state))
     drift = np.max(np.abs(np.array(energies) - e0)) / e0
     assert drift < 1e-9
@@ -90,7 +90,7 @@ def test_energy_conserved_with_virtual_potential() -> None:
     plant.set_state(np.array([0.9, 0.3, -0.5, 0.2]))
     e0 = system.energy(plant.state)
     for _ in range(3000):
-        plant.step(0.0, 0.0)
+        plant.step((0.0, 0.0))
     assert abs(system.energy(plant.state) - e0) < 1e-9 * abs(e0) + 1e-12
 
 
@@ -106,7 +106,7 @@ def test_energy_balance_supplied_minus_dissipated() -> None:
     supplied = dissipated = 0.0
     for u in ubar:
         v0 = np.array(plant.velocity)
-        plant.step(float(u[0]), float(u[1]))
+        plant.step((float(u[0]), float(u[1])))
         v1 = np.array(plant.velocity)
         # trapezoid over one sample: ū is held, q̇ is smooth
         supplied += 0.5 / rate * (v0 @ u + v1 @ u)

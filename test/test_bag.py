@@ -574,7 +574,7 @@ def test_unwritable_bag_path_is_refused(spawn, tmp_path):
     code, err = _recorder_error(recorder_cmd(tmp_path / 'bad', storage='zip'), spawn, tmp_path)
     assert code == 2 and 'storage' in err, err
     # ham-rc run refuses before it starts anything
-    from ham_rc_learner.launcher import RunOptions, run_experiment
+    from ham_rc_learner.launch import RunOptions, run_experiment
 
     for record in (existing, a_file / 'bag'):
         with pytest.raises(bag.BagError) as info:

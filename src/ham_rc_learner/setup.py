@@ -1,4 +1,5 @@
 """setuptools build for the ament_python package ham_rc_learner (see package.xml)."""
+
 from setuptools import find_packages, setup
 
 package_name = 'ham_rc_learner'
@@ -16,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer='ham_rc developers',
     maintainer_email='dev@ham-rc.invalid',
-    description='ham_rc learner: the learner and supervisor ROS 2 nodes and the ham-rc command line tool.',
+    description=(
+        'ham_rc learner: the learner and supervisor ROS 2 nodes and the ham-rc command line tool.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

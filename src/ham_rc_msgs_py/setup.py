@@ -1,4 +1,5 @@
 """setuptools build for the ament_python package ham_rc_msgs_py (see package.xml)."""
+
 from setuptools import find_packages, setup
 
 package_name = 'ham_rc_msgs_py'
@@ -17,7 +18,10 @@ setup(
     zip_safe=False,  # the DDS profile is read from the package directory
     maintainer='ham_rc developers',
     maintainer_email='dev@ham-rc.invalid',
-    description='ham_rc message layer: topic names, QoS profiles and conversions to standard ROS 2 messages (pure Python, no custom interfaces).',
+    description=(
+        'ham_rc message layer: topic names, QoS profiles and conversions to standard ROS '
+        '2 messages (pure Python, no custom interfaces).'
+    ),
     license='Apache-2.0',
     entry_points={'console_scripts': []},
 )

@@ -1,4 +1,5 @@
 """setuptools build for the ament_python package ham_rc_plant (see package.xml)."""
+
 from setuptools import find_packages, setup
 
 package_name = 'ham_rc_plant'

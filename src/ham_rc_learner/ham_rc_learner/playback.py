@@ -57,21 +57,35 @@ def playback_qos(topic: str, offered: Sequence[Any] = ()):
 
     base = topic_qos(topic)
     if base is not None:
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(base.depth, _PLAY_DEPTH),
-                          reliability=base.reliability, durability=base.durability)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=max(base.depth, _PLAY_DEPTH),
+            reliability=base.reliability,
+            durability=base.durability,
+        )
     best_effort = bool(offered) and all(int(q.reliability) == 2 for q in offered)
     latched = bool(offered) and all(int(q.durability) == 1 for q in offered)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=_PLAY_DEPTH,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=_PLAY_DEPTH,
         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
-def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = None,
-             loop: bool = False, clock: bool = False, wait_for_subscribers: int = 0,
-             wait_timeout_s: float = 30.0, delay_s: float = 1.0, start_offset_s: float = 0.0,
-             duration_s: float | None = None,
-             on_start: Callable[[list[str], float, float], None] | None = None) -> PlayStats:
+def play_bag(
+    path: str | Path,
+    rate: float = 1.0,
+    topics: Iterable[str] | None = None,
+    loop: bool = False,
+    clock: bool = False,
+    wait_for_subscribers: int = 0,
+    wait_timeout_s: float = 30.0,
+    delay_s: float = 1.0,
+    start_offset_s: float = 0.0,
+    duration_s: float | None = None,
+    on_start: Callable[[list[str], float, float], None] | None = None,
+) -> PlayStats:
     """Play the bag; return what was published. BagError for a bad bag, PlayError otherwise.
 
     ``on_start(topics, offset_s, seconds)`` is called once the player is about to publish
@@ -83,8 +97,8 @@ def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None =
     from rclpy.signals import SignalHandlerOptions
     from rosgraph_msgs.msg import Clock
 
-    from ham_rc_msgs_py.interfaces import message_class
     from ham_rc_msgs_py.conversions import time_msg
+    from ham_rc_msgs_py.interfaces import message_class
 
     if not (rate > 0 and math.isfinite(rate)):
         raise PlayError(f"--rate must be a positive number, got {rate!r}")
@@ -95,13 +109,14 @@ def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None =
     node = None
     stats = PlayStats()
     try:
-        connections = [c for c in reader.connections
-                       if (wanted is None or c.topic in wanted)
-                       and not (clock and c.topic == names.CLOCK)]
+        connections = [
+            c
+            for c in reader.connections
+            if (wanted is None or c.topic in wanted) and not (clock and c.topic == names.CLOCK)
+        ]
         if not connections:
             raise BagError(f"{path}: nothing to play (no messages on the chosen topics)")
-        node = rclpy.create_node("ham_rc_player", context=context,
-                                 start_parameter_services=False)
+        node = rclpy.create_node("ham_rc_player", context=context, start_parameter_services=False)
         publishers: dict[int, Any] = {}
         by_topic: dict[str, Any] = {}
         for conn in connections:
@@ -111,18 +126,25 @@ def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None =
                 except ValueError as exc:
                     raise BagError(f"{path}: cannot play {conn.topic}: {exc}") from None
                 by_topic[conn.topic] = node.create_publisher(
-                    cls, conn.topic, playback_qos(conn.topic, conn.ext.offered_qos_profiles))
+                    cls,
+                    conn.topic,
+                    playback_qos(conn.topic, getattr(conn.ext, "offered_qos_profiles", ())),
+                )
             publishers[conn.id] = by_topic[conn.topic]
-        clock_pub = node.create_publisher(Clock, names.CLOCK, playback_qos(names.CLOCK)) \
-            if clock else None
+        clock_pub = (
+            node.create_publisher(Clock, names.CLOCK, playback_qos(names.CLOCK)) if clock else None
+        )
 
         _wait_for_subscribers(by_topic, wait_for_subscribers, wait_timeout_s, delay_s)
         start_ns = reader.start_time + int(start_offset_s * 1e9)
         stop_ns = None if duration_s is None else start_ns + int(duration_s * 1e9)
         if on_start is not None:
             end_ns = reader.end_time if stop_ns is None else min(stop_ns, reader.end_time)
-            on_start(sorted({c.topic for c in connections}),
-                     (start_ns - reader.start_time) / 1e9, max(0, end_ns - start_ns) / 1e9)
+            on_start(
+                sorted({c.topic for c in connections}),
+                (start_ns - reader.start_time) / 1e9,
+                max(0, end_ns - start_ns) / 1e9,
+            )
         began = time.monotonic()
         t_wall = began
         while True:
@@ -156,8 +178,9 @@ def play_bag(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None =
         context.try_shutdown()
 
 
-def _wait_for_subscribers(publishers: dict[str, Any], n: int, timeout_s: float,
-                          delay_s: float) -> None:
+def _wait_for_subscribers(
+    publishers: dict[str, Any], n: int, timeout_s: float, delay_s: float
+) -> None:
     if n <= 0:
         time.sleep(max(0.0, delay_s))
         return
@@ -168,6 +191,7 @@ def _wait_for_subscribers(publishers: dict[str, Any], n: int, timeout_s: float,
             time.sleep(0.2)  # let the matched readers finish their handshake
             return
         if time.monotonic() > deadline:
-            raise PlayError(f"fewer than {n} subscriber(s) on {', '.join(missing)} after "
-                            f"{timeout_s:g} s")
+            raise PlayError(
+                f"fewer than {n} subscriber(s) on {', '.join(missing)} after {timeout_s:g} s"
+            )
         time.sleep(0.02)

@@ -20,13 +20,23 @@ import numpy as np
 
 from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.memory import ReversalLearner
-from ham_rc_learner.core.procedure import PeriodPlan, PeriodReport, PeriodResult, RepetitiveProcedure
-from ham_rc_learner.core.results import summarize, write_periods_csv, write_summary, write_trajectories
+from ham_rc_learner.core.procedure import (
+    PeriodPlan,
+    PeriodReport,
+    PeriodResult,
+    RepetitiveProcedure,
+)
+from ham_rc_learner.core.results import (
+    summarize,
+    write_periods_csv,
+    write_summary,
+    write_trajectories,
+)
+from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_plant.factory import player_from_parameters
 from ham_rc_plant.player import Command
-from ham_rc_msgs_py.errors import HamRcError
 
-__all__ = ["RestTimeout", "ExperimentResult", "simulate", "write_results"]
+__all__ = ["ExperimentResult", "RestTimeout", "simulate", "write_results"]
 
 
 class RestTimeout(HamRcError):
@@ -46,8 +56,14 @@ class ExperimentResult:
     fault: str | None = None
 
     def summary(self) -> dict:
-        return summarize(self.reports, self.frozen_at, mode=self.config.mode,
-                         config=self.config.source, runner="simulate", fault=self.fault)
+        return summarize(
+            self.reports,
+            self.frozen_at,
+            mode=self.config.mode,
+            config=self.config.source,
+            runner="simulate",
+            fault=self.fault,
+        )
 
 
 def simulate(
@@ -72,7 +88,7 @@ def simulate(
             player.offer(Command(plan.period, plan.error_bound, u))
 
     offer(procedure.start())
-    y = np.empty((n, 2))
+    y = np.empty((n, plant.n_joints))
     playing: int | None = None
     k = 0
     while True:
@@ -81,8 +97,12 @@ def simulate(
             if kind == "period_started":
                 playing, k = f["period"], 0
             elif kind == "rest_ended":
-                procedure.on_rest(f["period"], f["start_sample"] / rate, f["end_sample"] / rate,
-                                  f["ready_sample"] / rate)
+                procedure.on_rest(
+                    f["period"],
+                    f["start_sample"] / rate,
+                    f["end_sample"] / rate,
+                    f["ready_sample"] / rate,
+                )
             elif kind == "watchdog" or (kind == "input_rejected" and "clipped" not in f["reason"]):
                 result.fault = f["reason"]
                 procedure.on_fault(f["reason"])
@@ -115,5 +135,10 @@ def write_results(result: ExperimentResult, out_dir: Path) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     write_periods_csv(out_dir / "periods.csv", result.reports)
     write_summary(out_dir / "summary.json", result.summary())
-    write_trajectories(out_dir / "trajectories.npz", result.config.times(), result.config.reference(),
-                       result.outputs, result.inputs)
+    write_trajectories(
+        out_dir / "trajectories.npz",
+        result.config.times(),
+        result.config.reference(),
+        result.outputs,
+        result.inputs,
+    )

@@ -28,19 +28,19 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from ham_rc_msgs_py.errors import MessageError
 
 __all__ = [
-    "MessageError",
-    "Feedforward",
     "PHASE_CODES",
-    "feedforward_to_msg",
-    "feedforward_from_msg",
-    "record_to_msg",
-    "record_from_msg",
     "RECORD_FIELDS",
+    "Feedforward",
+    "MessageError",
+    "feedforward_from_msg",
+    "feedforward_to_msg",
     "joint_state_msg",
+    "record_from_msg",
+    "record_to_msg",
     "sample_index",
+    "sample_stamp_ns",
     "time_msg",
     "time_ns",
-    "sample_stamp_ns",
 ]
 
 HEADER = ("period", "error_bound", "phase_code", "n_samples")
@@ -106,7 +106,7 @@ def feedforward_from_msg(msg: Float64MultiArray, joints: int = 2) -> Feedforward
         raise MessageError(f"feed-forward error bound must be positive, got {bound!r}")
     if code not in _PHASES:
         raise MessageError(f"feed-forward phase code {code!r} unknown")
-    u = data[len(HEADER):].reshape(int(n), joints).copy()
+    u = data[len(HEADER) :].reshape(int(n), joints).copy()
     return Feedforward(int(period), float(bound), _PHASES[int(code)], u)
 
 
@@ -127,15 +127,40 @@ def _bool(text: str) -> bool:
 
 #: The fields of every record kind and how each is parsed.
 RECORD_FIELDS: dict[str, dict[str, Any]] = {
-    "plan": {"period": int, "phase": str, "action": str, "base": _opt_int,
-             "perturbed": _opt_int, "gain": float, "epsilon": float, "error_bound": float},
+    "plan": {
+        "period": int,
+        "phase": str,
+        "action": str,
+        "base": _opt_int,
+        "perturbed": _opt_int,
+        "gain": float,
+        "epsilon": float,
+        "error_bound": float,
+    },
     "result": {"period": int, "cost": _opt_float, "complete": _bool, "samples": int},
-    "report": {"period": int, "phase": str, "cost": _opt_float, "excess_time_s": float,
-               "t0_s": float, "max_periods": int},
-    "period_started": {"period": int, "start_sample": int, "epoch_ns": int, "rate_hz": float,
-                       "n_samples": int},
-    "rest_ended": {"period": int, "start_sample": int, "end_sample": int, "ready_sample": int,
-                   "epoch_ns": int, "rate_hz": float},
+    "report": {
+        "period": int,
+        "phase": str,
+        "cost": _opt_float,
+        "excess_time_s": float,
+        "t0_s": float,
+        "max_periods": int,
+    },
+    "period_started": {
+        "period": int,
+        "start_sample": int,
+        "epoch_ns": int,
+        "rate_hz": float,
+        "n_samples": int,
+    },
+    "rest_ended": {
+        "period": int,
+        "start_sample": int,
+        "end_sample": int,
+        "ready_sample": int,
+        "epoch_ns": int,
+        "rate_hz": float,
+    },
     "state": {"state": str, "period": int, "frozen_at": _opt_int, "detail": str},
     "input_rejected": {"period": int, "reason": str},
     "watchdog": {"period": _opt_int, "sample": int, "reason": str},

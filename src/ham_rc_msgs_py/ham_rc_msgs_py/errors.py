@@ -7,7 +7,7 @@ A HamRcError is a problem a user can act on. Its message is one line (whitespace
 
 from __future__ import annotations
 
-__all__ = ["HamRcError", "ConfigError", "MessageError", "BagError"]
+__all__ = ["BagError", "ConfigError", "HamRcError", "MessageError"]
 
 
 class HamRcError(Exception):

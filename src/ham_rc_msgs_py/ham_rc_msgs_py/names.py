@@ -7,24 +7,24 @@ to the supervisor node (``/supervisor/start`` for a supervisor named ``superviso
 from __future__ import annotations
 
 __all__ = [
-    "JOINT_STATES",
     "CLOCK",
     "FEEDFORWARD",
-    "PLANT_EVENTS",
-    "PLAN",
-    "PERIOD_RESULT",
+    "JOINT_STATES",
+    "LEARNER_NODE",
     "PERIOD_REPORT",
+    "PERIOD_RESULT",
+    "PLAN",
+    "PLANT_EVENTS",
+    "PLANT_NODE",
+    "PROJECT_TOPICS",
+    "SRV_FREEZE",
+    "SRV_RESET",
+    "SRV_START",
+    "SRV_STATUS",
+    "SRV_STOP",
+    "SUPERVISOR_NODE",
     "SUPERVISOR_STATE",
     "ack_topic",
-    "SRV_START",
-    "SRV_STOP",
-    "SRV_RESET",
-    "SRV_FREEZE",
-    "SRV_STATUS",
-    "PLANT_NODE",
-    "LEARNER_NODE",
-    "SUPERVISOR_NODE",
-    "PROJECT_TOPICS",
 ]
 
 PLANT_NODE = "plant"

@@ -12,15 +12,19 @@ from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["SAMPLES", "CONTROL", "REPORTS", "LATCHED", "ACKS", "CLOCK", "SIM_TIME_WINDOW"]
+__all__ = ["ACKS", "CLOCK", "CONTROL", "LATCHED", "REPORTS", "SAMPLES", "SIM_TIME_WINDOW"]
 
 #: In sim time, the plant waits for every consumer's ack before running this far ahead.
 SIM_TIME_WINDOW = 500
 
 
 def _reliable(depth: int, durability: DurabilityPolicy) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=durability)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=durability,
+    )
 
 
 SAMPLES = _reliable(4 * SIM_TIME_WINDOW, DurabilityPolicy.VOLATILE)

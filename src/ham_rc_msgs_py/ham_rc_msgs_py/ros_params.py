@@ -25,7 +25,7 @@ from rclpy.parameter import Parameter
 
 from ham_rc_msgs_py.params import ConfigError, Param, validate_value
 
-__all__ = ["descriptor", "declare_schema_parameters", "schema_validator"]
+__all__ = ["declare_schema_parameters", "descriptor", "schema_validator"]
 
 _TYPES = {
     "float": ParameterType.PARAMETER_DOUBLE,
@@ -98,7 +98,9 @@ def declare_schema_parameters(node: Node, params: Iterable[Param]) -> dict[str, 
             given = exc.args[1] if len(exc.args) > 1 else "a value of another type"
             raise ConfigError(f"{p.name}: must be a {p.kind}, got {given!r}") from None
         value = node.get_parameter(p.name).value
-        values[p.name] = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
+        values[p.name] = (
+            list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
+        )
     return values
 
 

@@ -16,7 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 
-from ham_rc_msgs_py.params import ConfigError
+from ham_rc_msgs_py.errors import ConfigError, HamRcError
 
 __all__ = ["FASTDDS_PROFILE", "make_executor", "run_node", "use_default_dds_profile"]
 
@@ -45,38 +45,52 @@ def make_executor(kind: str | None = None):
 
 
 def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Create the node, spin it until shutdown (Ctrl-C, SIGTERM), and clean up.
+    """Create the node, spin it until shutdown (Ctrl-C, SIGTERM) or its failure, clean up.
 
-    A configuration error is printed as one line and gives exit status 2. If the node has a
-    ``shutdown()`` method it is called before the node is destroyed.
+    Exit status: 0 after a shutdown; 2 on a bad parameter (:class:`ConfigError`); 1 on any other
+    project error (:class:`HamRcError`) and when the node sets ``failure`` (a text) while it
+    runs. Errors are one line on stderr. If the node has a ``shutdown()`` method it is called
+    before the node is destroyed; a HamRcError from it also gives status 1.
     """
     use_default_dds_profile()
     rclpy.init(args=args)
     node: Node | None = None
     status = 0
+
+    def fail(exc: object, code: int) -> int:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return code
+
     try:
         node = factory()
         executor = make_executor()
         executor.add_node(node)
         # EventsExecutor.spin() of these wheels busy-waits at 100 % CPU and does not notice a
         # shutdown from SIGTERM; spin_once with a timeout blocks properly and does.
-        while rclpy.ok(context=node.context):
+        while rclpy.ok(context=node.context) and getattr(node, "failure", None) is None:
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:
                 if rclpy.ok(context=node.context):
                     raise
                 break  # the context was shut down (SIGINT/SIGTERM) while spinning
+        failure = getattr(node, "failure", None)
+        if failure is not None:
+            status = fail(failure, 1)
     except ConfigError as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
-        status = 2
+        status = fail(exc, 2)
+    except HamRcError as exc:
+        status = fail(exc, 1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
             stop = getattr(node, "shutdown", None)
             if callable(stop):
-                stop()
+                try:
+                    stop()
+                except HamRcError as exc:
+                    status = fail(exc, 1)
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

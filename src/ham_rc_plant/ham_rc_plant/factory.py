@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from ham_rc_msgs_py.params import rest_samples
 from ham_rc_plant.models.paper_two_link import ArmParameters, ClosedLoopArm, PDPreFeedback
 from ham_rc_plant.player import PeriodPlayer
 from ham_rc_plant.simulator import SampledPlant
@@ -38,5 +39,5 @@ def player_from_parameters(values: dict[str, Any], n_samples: int) -> PeriodPlay
         input_policy=values["input_policy"],
         max_position=values["max_position"],
         max_velocity=values["max_velocity"],
-        max_rest_samples=int(values["max_rest_s"] * values["rate_hz"]),
+        max_rest_samples=rest_samples(values["max_rest_s"], values["rate_hz"]),
     )

@@ -17,6 +17,7 @@ All logic is in :class:`~ham_rc_plant.player.PeriodPlayer`; this is the ROS adap
 
 from __future__ import annotations
 
+import functools
 import gc
 import json
 import os
@@ -26,9 +27,9 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.node import Node
-from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt64
@@ -42,7 +43,7 @@ from ham_rc_msgs_py.conversions import (
     sample_stamp_ns,
     time_msg,
 )
-from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
+from ham_rc_msgs_py.params import ConfigError, params_for, samples_per_period, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
 from ham_rc_plant.factory import player_from_parameters
@@ -59,14 +60,13 @@ class PlantNode(Node):
         super().__init__(names.PLANT_NODE, **kwargs)
         params = params_for(names.PLANT_NODE)
         raw = declare_schema_parameters(self, params)
-        self.declare_parameter("timing_report", "", _doc("write sample timing JSON here on exit"))
         self.values = validate_parameters(raw, params)
         self.add_on_set_parameters_callback(schema_validator(params))
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         v = self.values
         self.rate_hz = float(v["rate_hz"])
         self.joint_names = list(v["joint_names"])
-        n_samples = _samples(v["period_s"], self.rate_hz)
+        n_samples = samples_per_period(v["period_s"], self.rate_hz)
         self.player = player_from_parameters(v, n_samples)
         self._drops = _drop_ranges(v["drop_samples"])
         self.epoch_ns = 0 if self.sim_time else self.get_clock().now().nanoseconds
@@ -78,20 +78,28 @@ class PlantNode(Node):
 
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
         self.pub_events = self.create_publisher(DiagnosticStatus, names.PLANT_EVENTS, qos.CONTROL)
-        self.pub_clock = self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
-        self.create_subscription(Float64MultiArray, names.FEEDFORWARD, self._on_feedforward,
-                                 qos.CONTROL)
+        self.pub_clock = (
+            self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
+        )
+        self.create_subscription(
+            Float64MultiArray, names.FEEDFORWARD, self._on_feedforward, qos.CONTROL
+        )
         self.clock_every = int(v["clock_every"])
         self.consumers = list(v["sim_time_consumers"]) if self.sim_time else []
         for consumer in self.consumers:
-            self.create_subscription(UInt64, names.ack_topic(consumer),
-                                     lambda msg, c=consumer: self._on_ack(c, msg), qos.ACKS)
+            self.create_subscription(
+                UInt64,
+                names.ack_topic(consumer),
+                functools.partial(self._on_ack, consumer),
+                qos.ACKS,
+            )
         self.clock_rt: DeadlineClock | None = None
         self._thread = threading.Thread(target=self._run, name="plant-loop", daemon=True)
         mode = "sim time" if self.sim_time else "real time"
         self.get_logger().info(
             f"{n_samples} samples per period at {self.rate_hz:g} Hz, {mode}"
-            + (f", waiting for acks of {', '.join(self.consumers)}" if self.consumers else ""))
+            + (f", waiting for acks of {', '.join(self.consumers)}" if self.consumers else "")
+        )
         self._thread.start()
 
     # -- callbacks (executor thread) --------------------------------------------------------
@@ -162,8 +170,10 @@ class PlantNode(Node):
             while not self._stop.is_set() and (
                 any(c not in self._acks for c in self.consumers)
                 or self.pub_js.get_subscription_count() < len(self.consumers)
-                or (self.pub_clock is not None
-                    and self.pub_clock.get_subscription_count() < len(self.consumers))
+                or (
+                    self.pub_clock is not None
+                    and self.pub_clock.get_subscription_count() < len(self.consumers)
+                )
             ):
                 self._lock.wait(0.05)
 
@@ -189,8 +199,11 @@ class PlantNode(Node):
         if self.pub_clock is not None and n % self.clock_every == 0:
             self.pub_clock.publish(Clock(clock=time_msg(stamp_ns)))
         if not any(first <= n < first + count for first, count in self._drops):
-            self.pub_js.publish(joint_state_msg(
-                stamp_ns, self.joint_names, sample.position, sample.velocity, sample.effort))
+            self.pub_js.publish(
+                joint_state_msg(
+                    stamp_ns, self.joint_names, sample.position, sample.velocity, sample.effort
+                )
+            )
         with self._lock:
             self.player.advance()
         if self.clock_rt is not None:
@@ -227,7 +240,9 @@ class PlantNode(Node):
     def _publish_event(self, kind: str, fields: dict[str, Any]) -> None:
         if kind in ("period_started", "rest_ended"):
             fields = dict(fields, epoch_ns=self.epoch_ns, rate_hz=self.rate_hz)
-        self.pub_events.publish(record_to_msg(kind, fields, level=1 if kind == "input_rejected" else 0))
+        self.pub_events.publish(
+            record_to_msg(kind, fields, level=1 if kind == "input_rejected" else 0)
+        )
 
     # -- shutdown ---------------------------------------------------------------------------
     def shutdown(self) -> None:
@@ -245,7 +260,7 @@ class PlantNode(Node):
                         pub.wait_for_all_acked(Duration(seconds=1.0))
                     except Exception:  # noqa: BLE001 - the context went away meanwhile
                         break
-        path = self.get_parameter("timing_report").value
+        path = self.values["timing_report"]
         if path and self.clock_rt is not None and (stats := self.clock_rt.stats()) is not None:
             # The first 2 s (DDS discovery, first matches, imports on first use) apart as well.
             steady = self.clock_rt.stats(skip=int(2 * self.rate_hz))
@@ -257,21 +272,6 @@ def _drop_ranges(values: list[float]) -> list[tuple[int, int]]:
     if len(values) % 2:
         raise ConfigError(f"drop_samples: needs [first, count] pairs, got {values!r}")
     return [(int(values[i]), int(values[i + 1])) for i in range(0, len(values), 2)]
-
-
-def _doc(text: str):
-    from rcl_interfaces.msg import ParameterDescriptor
-
-    return ParameterDescriptor(description=text, read_only=True)
-
-
-def _samples(period_s: float, rate_hz: float) -> int:
-    n = period_s * rate_hz
-    if abs(n - round(n)) > 1e-9 * n or round(n) < 1:
-        raise ConfigError(f"period_s: period_s * rate_hz must be a whole number, got {n!r}")
-    if abs(1e9 / rate_hz - round(1e9 / rate_hz)) > 1e-6:
-        raise ConfigError(f"rate_hz: must divide one second into whole nanoseconds, got {rate_hz!r}")
-    return int(round(n))
 
 
 def main(args: list[str] | None = None) -> int:

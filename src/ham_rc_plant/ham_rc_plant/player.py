@@ -19,6 +19,7 @@ starts at sample ``s`` plays ``ū_0 … ū_{N−1}`` at samples ``s … s + N �
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -43,10 +44,10 @@ class _Playing:
     command: Command
     start: int
     k: int = 0
-    rows: list = field(default_factory=list)  # ū as Python floats: the hot path indexes it
+    rows: list[tuple[float, ...]] = field(default_factory=list)  # ū as floats: the hot path
 
     def __post_init__(self) -> None:
-        self.rows = [(float(a), float(b)) for a, b in self.command.u]
+        self.rows = [tuple(row) for row in np.asarray(self.command.u, dtype=float).tolist()]
 
 
 @dataclass
@@ -56,7 +57,7 @@ class PeriodPlayer:
 
     plant: SampledPlant
     n_samples: int
-    input_limit: tuple[float, float] = (math.inf, math.inf)
+    input_limit: Sequence[float] | None = None  # None: no saturation
     input_policy: str = "clip"
     max_position: float = math.inf
     max_velocity: float = math.inf
@@ -73,7 +74,12 @@ class PeriodPlayer:
         self.last_end = 0
         self.bound: float | None = None  # None before period 1: Step 0 starts at once
         self.ready = True
-        self._limit = np.asarray(self.input_limit, dtype=float)
+        n = self.plant.n_joints
+        limit = [math.inf] * n if self.input_limit is None else list(self.input_limit)
+        if len(limit) != n:
+            raise ValueError(f"input_limit must have {n} values, got {len(limit)}")
+        self._limit = np.asarray(limit, dtype=float)
+        self._zero = (0.0,) * n
         self.refuse_up_to = 0  # after a watchdog trip: periods <= this are refused
         self.highest_offered = 0
         self._rest_reported = False
@@ -89,23 +95,34 @@ class PeriodPlayer:
         self.highest_offered = max(self.highest_offered, command.period)
         if reason is None and command.period <= self.refuse_up_to:
             reason = f"period {command.period} was planned before the watchdog tripped"
-        if reason is None and self.input_policy == "refuse" and np.any(np.abs(command.u) > self._limit):
+        if (
+            reason is None
+            and self.input_policy == "refuse"
+            and np.any(np.abs(command.u) > self._limit)
+        ):
             reason = f"|ū| exceeds input_limit {self._limit.tolist()} (policy refuse)"
         if reason is not None:
             self.outbox.append(("input_rejected", {"period": command.period, "reason": reason}))
             return False
         u = np.clip(command.u, -self._limit, self._limit)
         if not np.array_equal(u, command.u):
-            self.outbox.append(("input_rejected", {
-                "period": command.period,
-                "reason": f"clipped to input_limit {self._limit.tolist()} (policy clip)"}))
+            self.outbox.append(
+                (
+                    "input_rejected",
+                    {
+                        "period": command.period,
+                        "reason": f"clipped to input_limit {self._limit.tolist()} (policy clip)",
+                    },
+                )
+            )
         self.pending[command.period] = Command(command.period, command.error_bound, u)
         return True
 
     def _check(self, command: Command) -> str | None:
         u = np.asarray(command.u)
-        if u.shape != (self.n_samples, 2):
-            return f"ū has shape {u.shape}, expected {(self.n_samples, 2)}"
+        expected = (self.n_samples, self.plant.n_joints)
+        if u.shape != expected:
+            return f"ū has shape {u.shape}, expected {expected}"
         if not np.all(np.isfinite(u)):
             return "ū has non-finite values"
         if not (math.isfinite(command.error_bound) and command.error_bound > 0):
@@ -124,26 +141,52 @@ class PeriodPlayer:
         then waits, so the next period starts exactly at τ. In real time it rests on.
         """
         if self.playing is None:
-            if not self.ready and self.plant.norm() < self.bound:
+            if not self.ready and self.bound is not None and self.plant.norm() < self.bound:
                 self.ready = True
                 self._rest_reported = False
-                self.outbox.append(("rest_ended", {
-                    "period": self.last_period, "start_sample": self.last_start,
-                    "end_sample": self.last_end, "ready_sample": self.plant.index}))
-            elif (not self.ready and not self._rest_reported and self.max_rest_samples is not None
-                  and self.plant.index - self.last_end > self.max_rest_samples):
+                self.outbox.append(
+                    (
+                        "rest_ended",
+                        {
+                            "period": self.last_period,
+                            "start_sample": self.last_start,
+                            "end_sample": self.last_end,
+                            "ready_sample": self.plant.index,
+                        },
+                    )
+                )
+            elif (
+                not self.ready
+                and not self._rest_reported
+                and self.max_rest_samples is not None
+                and self.plant.index - self.last_end > self.max_rest_samples
+            ):
                 self._rest_reported = True
-                self.outbox.append(("watchdog", {
-                    "period": self.last_period, "sample": self.plant.index,
-                    "reason": f"‖x‖ not below b = {self.bound:g} within "
-                              f"{self.max_rest_samples / self.plant.rate_hz:g} s of rest"}))
+                self.outbox.append(
+                    (
+                        "watchdog",
+                        {
+                            "period": self.last_period,
+                            "sample": self.plant.index,
+                            "reason": f"‖x‖ not below b = {self.bound:g} within "
+                            f"{self.max_rest_samples / self.plant.rate_hz:g} s of rest",
+                        },
+                    )
+                )
             if self.ready:
                 command = self._take_next()
                 if command is not None:
                     self.playing = _Playing(command, self.plant.index)
-                    self.outbox.append(("period_started", {
-                        "period": command.period, "start_sample": self.plant.index,
-                        "n_samples": self.n_samples}))
+                    self.outbox.append(
+                        (
+                            "period_started",
+                            {
+                                "period": command.period,
+                                "start_sample": self.plant.index,
+                                "n_samples": self.n_samples,
+                            },
+                        )
+                    )
                 elif wait_for_command:
                     return False
         return True
@@ -152,16 +195,15 @@ class PeriodPlayer:
         """Return the current sample (state and the torque its ū produces)."""
         return self.plant.sample(self.current_input())
 
-    def current_input(self) -> tuple[float, float]:
+    def current_input(self) -> tuple[float, ...]:
         """Return the ū held over the current sample (zero outside periods)."""
         if self.playing is None:
-            return (0.0, 0.0)
+            return self._zero
         return self.playing.rows[self.playing.k]
 
     def advance(self) -> None:
         """Integrate over the current sample with its ū; close the period at its end."""
-        u1, u2 = self.current_input()
-        self.plant.step(u1, u2)
+        self.plant.step(self.current_input())
         p = self.playing
         if p is not None:
             p.k += 1
@@ -172,22 +214,26 @@ class PeriodPlayer:
                 self._close(p)
 
     def _limits_exceeded(self) -> str | None:
-        q = self.plant.position
-        if abs(q[0]) <= self.max_position and abs(q[1]) <= self.max_position:
-            v = self.plant.velocity
-            if abs(v[0]) <= self.max_velocity and abs(v[1]) <= self.max_velocity:
-                return None
-        v = self.plant.velocity
-        if max(abs(q[0]), abs(q[1])) > self.max_position:
-            return f"|θ| = {max(abs(q[0]), abs(q[1])):.3g} rad beyond max_position {self.max_position:g}"
-        if max(abs(v[0]), abs(v[1])) > self.max_velocity:
-            return f"|θ̇| = {max(abs(v[0]), abs(v[1])):.3g} rad/s beyond max_velocity {self.max_velocity:g}"
+        q_max = max(abs(v) for v in self.plant.position)
+        if q_max > self.max_position:
+            return f"|θ| = {q_max:.3g} rad beyond max_position {self.max_position:g}"
+        v_max = max(abs(v) for v in self.plant.velocity)
+        if v_max > self.max_velocity:
+            return f"|θ̇| = {v_max:.3g} rad/s beyond max_velocity {self.max_velocity:g}"
         return None
 
     def _trip(self, p: _Playing, reason: str) -> None:
         """Abort the period: ū ≡ 0 from now on, drop what is queued, refuse what was planned."""
-        self.outbox.append(("watchdog", {"period": p.command.period, "sample": self.plant.index,
-                                         "reason": f"period aborted: {reason}"}))
+        self.outbox.append(
+            (
+                "watchdog",
+                {
+                    "period": p.command.period,
+                    "sample": self.plant.index,
+                    "reason": f"period aborted: {reason}",
+                },
+            )
+        )
         self.refuse_up_to = max(self.highest_offered, p.command.period)
         self.pending.clear()
         self._close(p)

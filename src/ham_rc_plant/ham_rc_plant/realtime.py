@@ -63,7 +63,7 @@ class DeadlineClock:
 
     def stats(self, skip: int = 0) -> TimingStats | None:
         """Return statistics over the recorded samples after the first ``skip`` (None if < 2)."""
-        t = self._times[skip: self._count]
+        t = self._times[skip : self._count]
         if len(t) < 2:
             return None
         dt = np.diff(t) / 1e6

@@ -16,7 +16,7 @@ import numpy as np
 from ham_rc_learner.analysis.periods import AnalysisResult, _fmt
 from ham_rc_learner.core.procedure import PeriodReport, Phase
 
-__all__ = ["write_figures", "FIG11_PERIODS"]
+__all__ = ["FIG11_PERIODS", "write_figures"]
 
 #: Periods whose θ1 Fig. 11 shows (those present in the bag).
 FIG11_PERIODS = (1, 2, 5, *range(10, 101, 10))
@@ -47,31 +47,45 @@ def write_figures(result: AnalysisResult, out: Path, late_period: int | None) ->
     files: dict[str, Path] = {}
     rows = result.reports
     if result.config.mode == "tracking":
-        files["fig05_joint_angles"] = _save(_fig_joint_angles(bag, result), out / "fig05_joint_angles.png")
+        files["fig05_joint_angles"] = _save(
+            _fig_joint_angles(bag, result), out / "fig05_joint_angles.png"
+        )
         late = late_period if late_period is not None else _default_late(result)
         if late is not None:
-            files["fig06_late_period"] = _save(_fig_late(result, late), out / "fig06_late_period.png")
+            files["fig06_late_period"] = _save(
+                _fig_late(result, late), out / "fig06_late_period.png"
+            )
         files["fig07_cost"] = _save(_fig_cost(result, "Fig. 7", "(26)"), out / "fig07_cost.png")
-        files["fig08_excess_time"] = _save(_fig_excess(rows, result, "Fig. 8"),
-                                           out / "fig08_excess_time.png")
+        files["fig08_excess_time"] = _save(
+            _fig_excess(rows, result, "Fig. 8"), out / "fig08_excess_time.png"
+        )
     else:
         files["fig10_cost"] = _save(_fig_cost(result, "Fig. 10", "(28)"), out / "fig10_cost.png")
         files["fig11_theta1"] = _save(_fig_theta1(result), out / "fig11_theta1.png")
-        files["fig12_excess_time"] = _save(_fig_excess(rows, result, "Fig. 12"),
-                                           out / "fig12_excess_time.png")
+        files["fig12_excess_time"] = _save(
+            _fig_excess(rows, result, "Fig. 12"), out / "fig12_excess_time.png"
+        )
     return files
 
 
 def _default_late(result: AnalysisResult) -> int | None:
-    judged = [p.period for p in result.periods
-              if p.phase is not Phase.PERTURBED and p.period in result.outputs]
+    judged = [
+        p.period
+        for p in result.periods
+        if p.phase is not Phase.PERTURBED and p.period in result.outputs
+    ]
     return judged[-1] if judged else (max(result.outputs) if result.outputs else None)
 
 
 def _mark_freeze(ax, result: AnalysisResult) -> None:
     if result.frozen_at is not None:
-        ax.axvline(result.frozen_at, color="C3", ls=":", lw=1.2,
-                   label=f"frozen at i_stp = {result.frozen_at}")
+        ax.axvline(
+            result.frozen_at,
+            color="C3",
+            ls=":",
+            lw=1.2,
+            label=f"frozen at i_stp = {result.frozen_at}",
+        )
 
 
 def _by_phase(ax, rows: Sequence[PeriodReport], value, result: AnalysisResult) -> None:
@@ -80,12 +94,27 @@ def _by_phase(ax, rows: Sequence[PeriodReport], value, result: AnalysisResult) -
     for phase, (marker, colour, label) in _PHASE_STYLE.items():
         sel = [r for r in rows if r.phase is phase and value(r) is not None]
         if sel:
-            ax.plot([r.period for r in sel], [value(r) for r in sel], marker, color=colour,
-                    ms=4, ls="none", label=label)
+            ax.plot(
+                [r.period for r in sel],
+                [value(r) for r in sel],
+                marker,
+                color=colour,
+                ms=4,
+                ls="none",
+                label=label,
+            )
     missing = [r.period for r in rows if value(r) is None]
     if missing:
-        ax.plot(missing, [0.0] * len(missing), "|", color="C3", ms=10, ls="none",
-                transform=ax.get_xaxis_transform(), label="incomplete")
+        ax.plot(
+            missing,
+            [0.0] * len(missing),
+            "|",
+            color="C3",
+            ms=10,
+            ls="none",
+            transform=ax.get_xaxis_transform(),
+            label="incomplete",
+        )
     _mark_freeze(ax, result)
     from matplotlib.ticker import MaxNLocator
 
@@ -136,19 +165,40 @@ def _fig_joint_angles(bag: Any, result: AnalysisResult):
     for j, ax in enumerate(axes):
         ax.plot(t, q[:, j], color=f"C{j}", lw=1.2, label=f"θ{j + 1} (measured)")
         for k, p in enumerate(shown):
-            ax.axvspan(p.t0_s, p.t0_s + config.period_s, color="0.5", alpha=0.08, lw=0,
-                       label="period i (ū applied;\nwhite: rest, ū = 0)" if k == 0 else None)
-            ax.plot(p.t0_s + times, reference[:, j], color="k", ls="--", lw=0.7,
-                    label=f"θ{j + 1}$_d$ (reference)" if k == 0 else None)
+            ax.axvspan(
+                p.t0_s,
+                p.t0_s + config.period_s,
+                color="0.5",
+                alpha=0.08,
+                lw=0,
+                label="period i (ū applied;\nwhite: rest, ū = 0)" if k == 0 else None,
+            )
+            ax.plot(
+                p.t0_s + times,
+                reference[:, j],
+                color="k",
+                ls="--",
+                lw=0.7,
+                label=f"θ{j + 1}$_d$ (reference)" if k == 0 else None,
+            )
             if j == 0:
-                ax.text(p.t0_s + config.period_s / 2, 1.0, f"{p.period}", transform=ax.get_xaxis_transform(),
-                        ha="center", va="bottom", fontsize=8)
+                ax.text(
+                    p.t0_s + config.period_s / 2,
+                    1.0,
+                    f"{p.period}",
+                    transform=ax.get_xaxis_transform(),
+                    ha="center",
+                    va="bottom",
+                    fontsize=8,
+                )
         ax.set_ylabel(f"θ{j + 1} [rad]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     axes[-1].set_xlabel("time t [s]")
-    fig.suptitle(f"Fig. 5: joint angles θ1, θ2 in periods {shown[0].period}–{shown[-1].period} "
-                 "(period i on top)")
+    fig.suptitle(
+        f"Fig. 5: joint angles θ1, θ2 in periods {shown[0].period}–{shown[-1].period} "
+        "(period i on top)"
+    )
     return fig
 
 
@@ -167,8 +217,9 @@ def _fig_late(result: AnalysisResult, period: int):
     ax.set_xlim(0, config.period_s)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(f"Fig. 6: θ1, θ2 and their references in period {period} ({phase}, "
-                 f"Γ = {_fmt(cost, '.3g')})")
+    ax.set_title(
+        f"Fig. 6: θ1, θ2 and their references in period {period} ({phase}, Γ = {_fmt(cost, '.3g')})"
+    )
     return fig
 
 
@@ -182,23 +233,38 @@ def _fig_theta1(result: AnalysisResult):
     cmap = mpl.colormaps["viridis"]
     v = config.values
     for t_i in v["optimal.via_times_s"]:
-        ax.axvspan(t_i - v["optimal.delta_s"], t_i + v["optimal.delta_s"], color="0.5",
-                   alpha=0.1, lw=0)
+        ax.axvspan(
+            t_i - v["optimal.delta_s"], t_i + v["optimal.delta_s"], color="0.5", alpha=0.1, lw=0
+        )
     phases = {p.period: p.phase for p in result.periods}
     for k, p in enumerate(shown):
         colour = cmap(k / max(len(shown) - 1, 1))
         perturbed = phases[p] is Phase.PERTURBED  # ū + εR∂Γ/∂y: drawn dashed
-        ax.plot(times, result.outputs[p][:, 0], color=colour, lw=1.0 if perturbed else 1.8,
-                ls="--" if perturbed else "-", alpha=0.6 if perturbed else 1.0,
-                label=f"period {p}" + (" (perturbed)" if perturbed else ""))
+        ax.plot(
+            times,
+            result.outputs[p][:, 0],
+            color=colour,
+            lw=1.0 if perturbed else 1.8,
+            ls="--" if perturbed else "-",
+            alpha=0.6 if perturbed else 1.0,
+            label=f"period {p}" + (" (perturbed)" if perturbed else ""),
+        )
     poses = v["optimal.via_poses"]
-    ax.plot(v["optimal.via_times_s"], poses[0::2], "kx", ms=9, mew=2,
-            label="desired θ1 at t$_i$ (F(t) ≠ 0 shaded)")
+    ax.plot(
+        v["optimal.via_times_s"],
+        poses[0::2],
+        "kx",
+        ms=9,
+        mew=2,
+        label="desired θ1 at t$_i$ (F(t) ≠ 0 shaded)",
+    )
     ax.set_xlabel("time in the period t − t$_0$ [s]")
     ax.set_ylabel("θ1 [rad]")
     ax.set_xlim(0, config.period_s)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-    ax.set_title("Fig. 11: response of θ1 in periods 1, 2, 5, 10, 20, …"
-                 + (" (dashed: perturbed)" if any(phases[p] is Phase.PERTURBED for p in shown) else ""))
+    ax.set_title(
+        "Fig. 11: response of θ1 in periods 1, 2, 5, 10, 20, …"
+        + (" (dashed: perturbed)" if any(phases[p] is Phase.PERTURBED for p in shown) else "")
+    )
     return fig

@@ -27,12 +27,12 @@ from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.procedure import PeriodReport, Phase
 
 __all__ = [
+    "COST_TOLERANCE",
     "AnalysisError",
     "AnalysisResult",
-    "COST_TOLERANCE",
     "PeriodAnalysis",
-    "analyze_recorded_run",
     "analyze_bag",
+    "analyze_recorded_run",
     "ranges",
 ]
 
@@ -101,10 +101,18 @@ def analyze_recorded_run(run: RecordedRun) -> AnalysisResult:
     max_rel, max_dt, mismatches = _compare(periods, reported)
     rows = [p.report() for p in periods if p.excess_time_s is not None]
     return AnalysisResult(
-        bag=run.path, run=run, config=run.config, sim_time=run.sim_time,
-        periods=periods, reports=rows, supervisor_reports=reported,
-        frozen_at=_frozen_at(run, periods), max_relative_difference=max_rel,
-        max_time_difference_s=max_dt, mismatches=mismatches, notes=_notes(run, periods, reported),
+        bag=run.path,
+        run=run,
+        config=run.config,
+        sim_time=run.sim_time,
+        periods=periods,
+        reports=rows,
+        supervisor_reports=reported,
+        frozen_at=_frozen_at(run, periods),
+        max_relative_difference=max_rel,
+        max_time_difference_s=max_dt,
+        mismatches=mismatches,
+        notes=_notes(run, periods, reported),
         outputs=outputs,
     )
 
@@ -138,8 +146,9 @@ def _phase_of(bag: RecordedRun, period: int) -> Phase:
                 pass
     if period in bag.feedforward:
         return Phase(bag.feedforward[period].phase)
-    raise AnalysisError(f"{bag.path}: no plan, report or feed-forward gives the phase of "
-                        f"period {period}")
+    raise AnalysisError(
+        f"{bag.path}: no plan, report or feed-forward gives the phase of period {period}"
+    )
 
 
 def _analyze_periods(bag: RecordedRun) -> tuple[list[PeriodAnalysis], dict[int, np.ndarray]]:
@@ -178,8 +187,9 @@ def _analyze_periods(bag: RecordedRun) -> tuple[list[PeriodAnalysis], dict[int, 
                 value = cost.value(y, u)
                 outputs[p] = y
         dt = None if rest is None else rest["ready_sample"] / rate - rest["end_sample"] / rate
-        periods.append(PeriodAnalysis(p, _phase_of(bag, p), start, received, value, dt,
-                                      start / rate, why))
+        periods.append(
+            PeriodAnalysis(p, _phase_of(bag, p), start, received, value, dt, start / rate, why)
+        )
     return periods, outputs
 
 
@@ -204,21 +214,27 @@ def _compare(periods: Sequence[PeriodAnalysis], reported: dict[int, PeriodReport
         if r is None or p.excess_time_s is None:
             continue
         if r.phase is not p.phase:
-            mismatches.append(f"period {p.period}: phase {p.phase.value} in the bag, "
-                              f"{r.phase.value} reported")
+            mismatches.append(
+                f"period {p.period}: phase {p.phase.value} in the bag, {r.phase.value} reported"
+            )
         if (p.cost is None) != (r.cost is None):
-            mismatches.append(f"period {p.period}: cost {_fmt(p.cost)} recomputed, "
-                              f"{_fmt(r.cost)} reported")
+            mismatches.append(
+                f"period {p.period}: cost {_fmt(p.cost)} recomputed, {_fmt(r.cost)} reported"
+            )
         elif p.cost is not None and r.cost is not None:
             d = abs(p.cost - r.cost) / abs(r.cost) if r.cost else abs(p.cost - r.cost)
             rel.append(d)
             if not d <= COST_TOLERANCE:
-                mismatches.append(f"period {p.period}: cost {p.cost!r} recomputed, {r.cost!r} "
-                                  f"reported (relative difference {d:.3g})")
+                mismatches.append(
+                    f"period {p.period}: cost {p.cost!r} recomputed, {r.cost!r} "
+                    f"reported (relative difference {d:.3g})"
+                )
         dtime.append(max(abs(p.excess_time_s - r.excess_time_s), abs(p.t0_s - r.t0_s)))
         if dtime[-1] > 1e-9:
-            mismatches.append(f"period {p.period}: Δt/t0 {p.excess_time_s!r}/{p.t0_s!r} in the "
-                              f"bag, {r.excess_time_s!r}/{r.t0_s!r} reported")
+            mismatches.append(
+                f"period {p.period}: Δt/t0 {p.excess_time_s!r}/{p.t0_s!r} in the "
+                f"bag, {r.excess_time_s!r}/{r.t0_s!r} reported"
+            )
     return (max(rel) if rel else None), (max(dtime) if dtime else None), mismatches
 
 
@@ -236,9 +252,13 @@ def _notes(bag: RecordedRun, periods: Sequence[PeriodAnalysis], reported: dict) 
     notes = []
     unrested = [p.period for p in periods if p.excess_time_s is None]
     if unrested:
-        notes.append(f"no row for period {ranges(unrested)}: the recording ended before its "
-                     "rest did (no Δt; the supervisor could not report it either)")
-    unreported = [p.period for p in periods if p.excess_time_s is not None and p.period not in reported]
+        notes.append(
+            f"no row for period {ranges(unrested)}: the recording ended before its "
+            "rest did (no Δt; the supervisor could not report it either)"
+        )
+    unreported = [
+        p.period for p in periods if p.excess_time_s is not None and p.period not in reported
+    ]
     if reported and unreported:
         notes.append(f"no supervisor report recorded for period {ranges(unreported)}")
     if bag.duplicates:

@@ -20,13 +20,19 @@ from ham_rc_msgs_py.conversions import Feedforward, feedforward_from_msg, record
 from ham_rc_msgs_py.errors import BagError, ConfigError, HamRcError, MessageError
 from ham_rc_msgs_py.params import merge_sections, parse_parameter_text
 
-__all__ = ["AnalysisError", "RecordedRun", "read_recorded_run", "REQUIRED_TOPICS"]
+__all__ = ["REQUIRED_TOPICS", "AnalysisError", "RecordedRun", "read_recorded_run"]
 
 #: Topics without which nothing can be recomputed.
 REQUIRED_TOPICS = (names.JOINT_STATES, names.PLANT_EVENTS, names.FEEDFORWARD)
 #: Topics analysis reads (the rest of the bag is left alone).
-_READ = (names.JOINT_STATES, names.PLANT_EVENTS, names.FEEDFORWARD, names.PLAN,
-         names.PERIOD_REPORT, names.SUPERVISOR_STATE)
+_READ = (
+    names.JOINT_STATES,
+    names.PLANT_EVENTS,
+    names.FEEDFORWARD,
+    names.PLAN,
+    names.PERIOD_REPORT,
+    names.SUPERVISOR_STATE,
+)
 _BOOLEANS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
 
@@ -68,12 +74,15 @@ def _config_from_custom(path: Path, custom: dict[str, str]) -> ExperimentConfig:
     if not text:
         raise AnalysisError(
             f"{path}: bag metadata has no (or empty) custom data {key!r} (the experiment "
-            "config); record with ham-rc run --record, and pass the bag directory")
+            "config); record with ham-rc run --record, and pass the bag directory"
+        )
     source = f"{path}:{key}"
     try:
         return config_from_parameters(merge_sections(parse_parameter_text(text, source)), source)
     except ConfigError as exc:
-        raise AnalysisError(f"{path}: the config in custom data {key!r} is invalid: {exc}") from None
+        raise AnalysisError(
+            f"{path}: the config in custom data {key!r} is invalid: {exc}"
+        ) from None
 
 
 def read_recorded_run(path: str | Path) -> RecordedRun:
@@ -84,23 +93,30 @@ def read_recorded_run(path: str | Path) -> RecordedRun:
             custom = reader.custom_data
             config = _config_from_custom(path, custom)
             sim = custom.get(bag.KEY_SIM_TIME, "").strip().lower()
-            run = RecordedRun(path=path, storage=reader.storage_name,
-                              message_count=reader.message_count, config=config,
-                              sim_time=_BOOLEANS.get(sim))
+            run = RecordedRun(
+                path=path,
+                storage=reader.storage_name,
+                message_count=reader.message_count,
+                config=config,
+                sim_time=_BOOLEANS.get(sim),
+            )
             connections = []
             for conn in reader.connections:
                 if conn.topic not in _READ:
                     continue
                 expected = bag.TOPIC_TYPES[conn.topic]
                 if conn.msgtype != expected:
-                    raise AnalysisError(f"{path}: {conn.topic} has type {conn.msgtype}, "
-                                        f"expected {expected}")
+                    raise AnalysisError(
+                        f"{path}: {conn.topic} has type {conn.msgtype}, expected {expected}"
+                    )
                 connections.append(conn)
             present = {c.topic for c in connections if c.msgcount}
             missing = [t for t in REQUIRED_TOPICS if t not in present]
             if missing:
-                raise AnalysisError(f"{path}: bag has no messages on {', '.join(missing)} "
-                                    f"(needed: {', '.join(REQUIRED_TOPICS)})")
+                raise AnalysisError(
+                    f"{path}: bag has no messages on {', '.join(missing)} "
+                    f"(needed: {', '.join(REQUIRED_TOPICS)})"
+                )
             _collect(reader, connections, run)
     except BagError as exc:
         raise AnalysisError(str(exc)) from None
@@ -149,8 +165,9 @@ def _joint_columns(msg_names: tuple[str, ...], joint_names: list[str]) -> list[i
     return list(range(len(joint_names)))  # unnamed (or differently named) joints: plant order
 
 
-def _take_record(run: RecordedRun, topic: str, kind: str, f: dict[str, Any],
-                 timestamp: int) -> None:
+def _take_record(
+    run: RecordedRun, topic: str, kind: str, f: dict[str, Any], timestamp: int
+) -> None:
     if topic == names.PLANT_EVENTS:
         if kind == "period_started":
             run.started.setdefault(f["period"], f)
@@ -178,16 +195,22 @@ def _index_samples(run: RecordedRun, stamps: np.ndarray, q: np.ndarray) -> None:
         raise AnalysisError(f"{run.path}: no period_started events on {names.PLANT_EVENTS}")
     epochs = {f["epoch_ns"] for f in timed}
     if len(epochs) != 1:
-        raise AnalysisError(f"{run.path}: plant events disagree on epoch_ns {sorted(epochs)} "
-                            "(the plant restarted during the recording?)")
+        raise AnalysisError(
+            f"{run.path}: plant events disagree on epoch_ns {sorted(epochs)} "
+            "(the plant restarted during the recording?)"
+        )
     rates = {f["rate_hz"] for f in timed}
     if rates != {config.rate_hz}:
-        raise AnalysisError(f"{run.path}: the plant ran at {sorted(rates)} Hz but the config "
-                            f"says rate_hz {config.rate_hz:g}")
+        raise AnalysisError(
+            f"{run.path}: the plant ran at {sorted(rates)} Hz but the config "
+            f"says rate_hz {config.rate_hz:g}"
+        )
     counts = {f["n_samples"] for f in run.started.values()}
     if counts != {config.n_samples}:
-        raise AnalysisError(f"{run.path}: the plant played {sorted(counts)} samples per period "
-                            f"but the config says {config.n_samples}")
+        raise AnalysisError(
+            f"{run.path}: the plant played {sorted(counts)} samples per period "
+            f"but the config says {config.n_samples}"
+        )
     run.epoch_ns = epochs.pop()
     # n = round((stamp − epoch) · rate / 1e9), as conversions.sample_index (half to even).
     n = np.round((stamps - run.epoch_ns) * config.rate_hz / 1e9).astype(np.int64)

@@ -24,8 +24,13 @@ from ham_rc_msgs_py.bag import KEY_CONFIG_YAML
 __all__ = ["analyze", "summary_markdown"]
 
 
-def analyze(bag_path: str | Path, out_dir: str | Path, *, late_period: int | None = None,
-            figures: bool = True) -> AnalysisResult:
+def analyze(
+    bag_path: str | Path,
+    out_dir: str | Path,
+    *,
+    late_period: int | None = None,
+    figures: bool = True,
+) -> AnalysisResult:
     """Analyse the bag at ``bag_path``; write ``periods.csv``, ``summary.md`` and the figures.
 
     ``late_period`` is the period of Fig. 6 (tracking; default the last complete base or frozen
@@ -35,8 +40,10 @@ def analyze(bag_path: str | Path, out_dir: str | Path, *, late_period: int | Non
     out_dir = Path(out_dir)
     result = analyze_bag(bag_path)
     if late_period is not None and late_period not in result.outputs:
-        raise AnalysisError(f"{bag_path}: period {late_period} is not a complete period of the "
-                            f"bag (complete: {ranges(sorted(result.outputs)) or 'none'})")
+        raise AnalysisError(
+            f"{bag_path}: period {late_period} is not a complete period of the "
+            f"bag (complete: {ranges(sorted(result.outputs)) or 'none'})"
+        )
     out_dir.mkdir(parents=True, exist_ok=True)
     result.out_dir = out_dir
     result.files["periods_csv"] = out_dir / "periods.csv"
@@ -55,8 +62,10 @@ def summary_markdown(result: AnalysisResult) -> str:
     bag = result.run
     config = result.config
     mode = config.mode
-    title = {"tracking": "tracking (§4.1, cost (26))",
-             "optimal": "optimal trajectory (§4.2, cost (28))"}[mode]
+    title = {
+        "tracking": "tracking (§4.1, cost (26))",
+        "optimal": "optimal trajectory (§4.2, cost (28))",
+    }[mode]
     rows = result.reports
     s = summarize(rows, result.frozen_at)
     count = {ph: sum(1 for r in rows if r.phase is ph) for ph in Phase}
@@ -71,7 +80,8 @@ def summary_markdown(result: AnalysisResult) -> str:
         f"{config.rate_hz:g} Hz, N = {config.n_samples} samples per period.",
         f"- **Periods**: {len(rows)} with a row in `periods.csv` ({count[Phase.BASE]} base, "
         f"{count[Phase.PERTURBED]} perturbed, {count[Phase.FROZEN]} frozen)"
-        + (f" of max_periods {max(max_periods)}" if max_periods else "") + ".",
+        + (f" of max_periods {max(max_periods)}" if max_periods else "")
+        + ".",
     ]
     incomplete = result.incomplete
     if incomplete:
@@ -83,16 +93,25 @@ def summary_markdown(result: AnalysisResult) -> str:
         lines.append(
             f"- **Cost**: initial {_fmt(s['initial_cost'])} (period {judged[0].period}) → final "
             f"{_fmt(s['final_cost'])} (period {judged[-1].period}); ratio "
-            f"{_fmt(s.get('cost_ratio'), '.3g')} (base and frozen periods).")
+            f"{_fmt(s.get('cost_ratio'), '.3g')} (base and frozen periods)."
+        )
     else:
         lines.append("- **Cost**: no complete base or frozen period.")
-    lines.append("- **Freeze**: " + (f"learning frozen at period {result.frozen_at} (i_stp)."
-                                     if result.frozen_at is not None else "not frozen."))
+    lines.append(
+        "- **Freeze**: "
+        + (
+            f"learning frozen at period {result.frozen_at} (i_stp)."
+            if result.frozen_at is not None
+            else "not frozen."
+        )
+    )
     if rows:
         last10 = s.get("excess_time_last10_s") or {}
-        lines.append(f"- **Δt at the end**: {_fmt(rows[-1].excess_time_s, '.4f')} s (period "
-                     f"{rows[-1].period}); last {min(10, len(rows))} periods "
-                     f"{_fmt(last10.get('min'), '.4f')}–{_fmt(last10.get('max'), '.4f')} s.")
+        lines.append(
+            f"- **Δt at the end**: {_fmt(rows[-1].excess_time_s, '.4f')} s (period "
+            f"{rows[-1].period}); last {min(10, len(rows))} periods "
+            f"{_fmt(last10.get('min'), '.4f')}–{_fmt(last10.get('max'), '.4f')} s."
+        )
     if result.costs_match is None:
         lines.append("- **Supervisor reports**: none in the bag; nothing to compare.")
     else:
@@ -102,7 +121,8 @@ def summary_markdown(result: AnalysisResult) -> str:
             f"- **Supervisor reports**: {compared} of {len(rows)} periods reported; recomputed "
             f"costs {verdict} (max relative difference "
             f"{_fmt(result.max_relative_difference, '.3g')}, tolerance {COST_TOLERANCE:g}; "
-            f"max |Δt or t0 difference| {_fmt(result.max_time_difference_s, '.3g')} s).")
+            f"max |Δt or t0 difference| {_fmt(result.max_time_difference_s, '.3g')} s)."
+        )
         lines += [f"  - {m}" for m in result.mismatches[:20]]
         if len(result.mismatches) > 20:
             lines.append(f"  - … and {len(result.mismatches) - 20} more")

@@ -16,13 +16,19 @@ __all__ = ["register"]
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``ham-rc analyze BAG --out DIR`` to the CLI's subparsers."""
     parser = subparsers.add_parser(
-        "analyze", help="recompute per-period costs and draw the paper's figures from a bag "
-        "recorded by ham-rc run --record")
+        "analyze",
+        help="recompute per-period costs and draw the paper's figures from a bag "
+        "recorded by ham-rc run --record",
+    )
     parser.add_argument("bag", type=Path, help="rosbag2 directory (MCAP or sqlite3)")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
-    parser.add_argument("--late-period", type=int, default=None, metavar="I",
-                        help="period shown in Fig. 6 (tracking; default the last base or "
-                        "frozen one)")
+    parser.add_argument(
+        "--late-period",
+        type=int,
+        default=None,
+        metavar="I",
+        help="period shown in Fig. 6 (tracking; default the last base or frozen one)",
+    )
     parser.set_defaults(func=_command)
     return parser
 
@@ -30,13 +36,17 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def _command(args: argparse.Namespace) -> int:
     result = analyze(args.bag, args.out, late_period=args.late_period)
     s = summarize(result.reports, result.frozen_at)
-    match = {None: "no supervisor reports to compare",
-             True: f"matches the supervisor's reports (max relative difference "
-                   f"{_fmt(result.max_relative_difference, '.3g')})",
-             False: f"DOES NOT match the supervisor's reports ({len(result.mismatches)} "
-                    "disagreements, see summary.md)"}[result.costs_match]
+    match = {
+        None: "no supervisor reports to compare",
+        True: f"matches the supervisor's reports (max relative difference "
+        f"{_fmt(result.max_relative_difference, '.3g')})",
+        False: f"DOES NOT match the supervisor's reports ({len(result.mismatches)} "
+        "disagreements, see summary.md)",
+    }[result.costs_match]
     incomplete = f", {len(result.incomplete)} incomplete" if result.incomplete else ""
-    print(f"{len(result.reports)} periods{incomplete}; cost {_fmt(s['initial_cost'])} → "
-          f"{_fmt(s['final_cost'])}; frozen at {result.frozen_at}; recomputed cost {match}; "
-          f"wrote {args.out}/")
+    print(
+        f"{len(result.reports)} periods{incomplete}; cost {_fmt(s['initial_cost'])} → "
+        f"{_fmt(s['final_cost'])}; frozen at {result.frozen_at}; recomputed cost {match}; "
+        f"wrote {args.out}/"
+    )
     return 0

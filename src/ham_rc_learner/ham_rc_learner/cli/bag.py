@@ -14,13 +14,14 @@ from typing import Any
 
 from ham_rc_msgs_py import bag
 
-__all__ = ["register", "info_lines"]
+__all__ = ["info_lines", "register"]
 
 
 def info_lines(path: str | Path) -> list[str]:
     """The lines ``ham-rc bag info`` prints (BagError if the bag does not open)."""
     with bag.open_bag(path) as reader:
-        files = [f.get("path", "?") for f in reader.storage.files] or ["?"]
+        storage: Any = reader.storage  # rosbags' storage reader: the files it opened
+        files = [f.get("path", "?") for f in storage.files] or ["?"]
         lines = [
             f"bag:       {path}",
             f"files:     {', '.join(files)}",
@@ -49,12 +50,14 @@ def register(subparsers: Any) -> None:
     info = sub.add_parser("info", help="topics, counts, duration and custom data of a bag")
     info.add_argument("bag", type=Path, help="bag directory")
     info.set_defaults(func=_info)
-    fix = sub.add_parser("repair", help="rebuild a complete bag after the recorder was killed",
-                         description="Rebuild metadata.yaml and the storage file's summary "
-                         "from what reached the file; the original is kept as <file>.orig.")
+    fix = sub.add_parser(
+        "repair",
+        help="rebuild a complete bag after the recorder was killed",
+        description="Rebuild metadata.yaml and the storage file's summary "
+        "from what reached the file; the original is kept as <file>.orig.",
+    )
     fix.add_argument("bag", type=Path, help="bag directory")
-    fix.add_argument("--force", action="store_true",
-                     help="rebuild even if the bag opens fine")
+    fix.add_argument("--force", action="store_true", help="rebuild even if the bag opens fine")
     fix.set_defaults(func=_repair)
 
 

@@ -17,7 +17,8 @@ __all__ = ["register"]
 
 PLAY_DESCRIPTION = (
     "Each message goes out as the CDR bytes stored in the bag (never re-serialized) on its "
-    "topic with its type, in bag order, with the bag's spacing divided by --rate.")
+    "topic with its type, in bag order, with the bag's spacing divided by --rate."
+)
 
 
 def _positive(text: str) -> float:
@@ -42,25 +43,60 @@ def _nonnegative(text: str) -> float:
 
 def register(subparsers: Any) -> None:
     """Add ``ham-rc play`` to the subcommands (``func(args) -> int``)."""
-    p = subparsers.add_parser("play", help="republish the messages of a bag (like ros2 bag play)",
-                              description=PLAY_DESCRIPTION)
+    p = subparsers.add_parser(
+        "play",
+        help="republish the messages of a bag (like ros2 bag play)",
+        description=PLAY_DESCRIPTION,
+    )
     p.add_argument("bag", type=Path, help="bag directory")
-    p.add_argument("--rate", type=_positive, default=1.0,
-                   help="speed factor: the bag's spacing is divided by it (default 1)")
+    p.add_argument(
+        "--rate",
+        type=_positive,
+        default=1.0,
+        help="speed factor: the bag's spacing is divided by it (default 1)",
+    )
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
     p.add_argument("--loop", action="store_true", help="start over at the end until Ctrl-C")
-    p.add_argument("--clock", action="store_true",
-                   help="publish /clock with the bag time (the bag's own /clock is not replayed)")
-    p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
-                   help="wait until each played topic has N subscribers before starting")
-    p.add_argument("--wait-timeout", type=_positive, default=30.0, metavar="S",
-                   help="give up waiting for subscribers after S seconds (default 30)")
-    p.add_argument("--delay", type=_nonnegative, default=1.0, metavar="S",
-                   help="without --wait-for-subscribers: wait S seconds for discovery (default 1)")
-    p.add_argument("--start-offset", type=_nonnegative, default=0.0, metavar="S",
-                   help="start S seconds (bag time) after the bag's start")
-    p.add_argument("--duration", type=_positive, default=None, metavar="S",
-                   help="play only S seconds of bag time")
+    p.add_argument(
+        "--clock",
+        action="store_true",
+        help="publish /clock with the bag time (the bag's own /clock is not replayed)",
+    )
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="wait until each played topic has N subscribers before starting",
+    )
+    p.add_argument(
+        "--wait-timeout",
+        type=_positive,
+        default=30.0,
+        metavar="S",
+        help="give up waiting for subscribers after S seconds (default 30)",
+    )
+    p.add_argument(
+        "--delay",
+        type=_nonnegative,
+        default=1.0,
+        metavar="S",
+        help="without --wait-for-subscribers: wait S seconds for discovery (default 1)",
+    )
+    p.add_argument(
+        "--start-offset",
+        type=_nonnegative,
+        default=0.0,
+        metavar="S",
+        help="start S seconds (bag time) after the bag's start",
+    )
+    p.add_argument(
+        "--duration",
+        type=_positive,
+        default=None,
+        metavar="S",
+        help="play only S seconds of bag time",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_play)
 
@@ -68,22 +104,35 @@ def register(subparsers: Any) -> None:
 def _play(args: argparse.Namespace) -> int:
     def show(topics: list[str], offset_s: float, seconds: float) -> None:
         if not args.quiet:
-            print(f"ham-rc play: {', '.join(topics)}: {seconds:.3f} s of bag time from "
-                  f"{offset_s:.3f} s at rate {args.rate:g}{' (loop)' if args.loop else ''}",
-                  flush=True)
+            print(
+                f"ham-rc play: {', '.join(topics)}: {seconds:.3f} s of bag time from "
+                f"{offset_s:.3f} s at rate {args.rate:g}{' (loop)' if args.loop else ''}",
+                flush=True,
+            )
 
     previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        stats = play_bag(args.bag, rate=args.rate, topics=args.topics, loop=args.loop,
-                         clock=args.clock, wait_for_subscribers=args.wait_for_subscribers,
-                         wait_timeout_s=args.wait_timeout, delay_s=args.delay,
-                         start_offset_s=args.start_offset, duration_s=args.duration,
-                         on_start=show)
+        stats = play_bag(
+            args.bag,
+            rate=args.rate,
+            topics=args.topics,
+            loop=args.loop,
+            clock=args.clock,
+            wait_for_subscribers=args.wait_for_subscribers,
+            wait_timeout_s=args.wait_timeout,
+            delay_s=args.delay,
+            start_offset_s=args.start_offset,
+            duration_s=args.duration,
+            on_start=show,
+        )
     finally:
         signal.signal(signal.SIGTERM, previous)
     if not args.quiet:
-        print(f"ham-rc play: published {stats.messages} messages on {len(stats.per_topic)} "
-              f"topics in {stats.wall_s:.2f} s", flush=True)
+        print(
+            f"ham-rc play: published {stats.messages} messages on {len(stats.per_topic)} "
+            f"topics in {stats.wall_s:.2f} s",
+            flush=True,
+        )
     return 0
 
 

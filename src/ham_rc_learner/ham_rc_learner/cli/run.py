@@ -16,44 +16,78 @@ __all__ = ["register"]
 
 def register(subparsers: Any) -> None:
     """Add ``ham-rc run``."""
-    run = subparsers.add_parser("run", help="run the experiment with plant, learner and supervisor "
-                                "as separate ROS 2 processes")
+    run = subparsers.add_parser(
+        "run",
+        help="run the experiment with plant, learner and supervisor as separate ROS 2 processes",
+    )
     run.add_argument("config", type=Path, help="experiment config (a ROS 2 parameter file)")
     run.add_argument("--out", type=Path, required=True, help="output directory")
-    run.add_argument("--sim-time", action="store_true",
-                     help="the plant publishes /clock and runs as fast as the learner keeps up")
-    run.add_argument("--nodes", default="plant,learner,supervisor",
-                     help="comma-separated subset of plant,learner,supervisor to start here")
+    run.add_argument(
+        "--sim-time",
+        action="store_true",
+        help="the plant publishes /clock and runs as fast as the learner keeps up",
+    )
+    run.add_argument(
+        "--nodes",
+        default="plant,learner,supervisor",
+        help="comma-separated subset of plant,learner,supervisor to start here",
+    )
     run.add_argument("--timeout", type=float, default=None, help="give up after this many s")
-    run.add_argument("--ros-arg", action="append", metavar="ARG",
-                     help="extra argument after --ros-args for every node (repeatable), "
-                     "e.g. --ros-arg=-p --ros-arg=supervisor:max_periods:=20")
-    run.add_argument("--resume", action="store_true",
-                     help="continue the experiment from OUT/checkpoints (learner memory and the "
-                     "supervisor's state) instead of starting at Step 0")
-    run.add_argument("--record", type=Path, metavar="BAG",
-                     help="record every project topic into this rosbag2 bag (a new directory)")
-    run.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
-                     help="storage of the recorded bag (default mcap, as in Jazzy)")
+    run.add_argument(
+        "--ros-arg",
+        action="append",
+        metavar="ARG",
+        help="extra argument after --ros-args for every node (repeatable), "
+        "e.g. --ros-arg=-p --ros-arg=supervisor:max_periods:=20",
+    )
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the experiment from OUT/checkpoints (learner memory and the "
+        "supervisor's state) instead of starting at Step 0",
+    )
+    run.add_argument(
+        "--record",
+        type=Path,
+        metavar="BAG",
+        help="record every project topic into this rosbag2 bag (a new directory)",
+    )
+    run.add_argument(
+        "--storage",
+        choices=("mcap", "sqlite3"),
+        default="mcap",
+        help="storage of the recorded bag (default mcap, as in Jazzy)",
+    )
     run.add_argument("--quiet", action="store_true", help="no per-period progress")
     run.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ham_rc_learner.launcher import RunOptions, parse_nodes, run_experiment
+    from ham_rc_learner.launch import RunOptions, parse_nodes, run_experiment
 
     load_config(args.config)  # fail fast, before any process starts
     try:
         nodes = parse_nodes(args.nodes)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    options = RunOptions(config=args.config, out=args.out, sim_time=args.sim_time, nodes=nodes,
-                         timeout_s=args.timeout, extra_ros_args=tuple(args.ros_arg or ()),
-                         resume=args.resume, record=args.record, storage=args.storage)
+    options = RunOptions(
+        config=args.config,
+        out=args.out,
+        sim_time=args.sim_time,
+        nodes=nodes,
+        timeout_s=args.timeout,
+        extra_ros_args=tuple(args.ros_arg or ()),
+        resume=args.resume,
+        record=args.record,
+        storage=args.storage,
+    )
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     discovery = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    print(f"ham-rc run: {', '.join(nodes)} in ROS domain {domain} ({discovery.lower()} discovery), "
-          f"{'sim' if args.sim_time else 'real'} time; logs in {args.out / 'logs'}/", flush=True)
+    print(
+        f"ham-rc run: {', '.join(nodes)} in ROS domain {domain} ({discovery.lower()} discovery), "
+        f"{'sim' if args.sim_time else 'real'} time; logs in {args.out / 'logs'}/",
+        flush=True,
+    )
 
     def show(report: PeriodReport, total: int) -> None:
         if not args.quiet:

@@ -38,8 +38,10 @@ def _simulate(args: argparse.Namespace) -> int:
     result = simulate(config, on_report=show)
     write_results(result, args.out)
     if result.fault is not None:
-        print(f"ham-rc simulate: error: fault: {result.fault}; kept {args.out}/periods.csv",
-              file=sys.stderr)
+        print(
+            f"ham-rc simulate: error: fault: {result.fault}; kept {args.out}/periods.csv",
+            file=sys.stderr,
+        )
         return 1
     elapsed = time.perf_counter() - started
     summary = result.summary()

@@ -45,7 +45,9 @@ Gain = float | Sequence[float]
 def _per_joint(value: Gain, name: str) -> np.ndarray:
     gain = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
     if not np.all(np.isfinite(gain)) or np.any(gain < 0):
-        raise ValueError(f"{name}: must be finite and >= 0 (one value or one per joint), got {value!r}")
+        raise ValueError(
+            f"{name}: must be finite and >= 0 (one value or one per joint), got {value!r}"
+        )
     return gain
 
 
@@ -114,7 +116,9 @@ def simulate_arimoto(
     ValueError for a config that is not a tracking experiment.
     """
     if config.mode != "tracking":
-        raise ValueError(f"the PD learning law needs a tracking reference, got mode {config.mode!r}")
+        raise ValueError(
+            f"the PD learning law needs a tracking reference, got mode {config.mode!r}"
+        )
     plant = config.plant()
     cost = config.cost()
     reference = config.reference()

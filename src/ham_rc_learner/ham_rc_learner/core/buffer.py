@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PeriodOutcome", "PeriodBuffer"]
+__all__ = ["PeriodBuffer", "PeriodOutcome"]
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,6 @@ class PeriodBuffer:
     def _prune(self) -> None:
         floor = self.highest - self.keep
         if self._open:
-            floor = min(floor, min(s for s, _ in self._open.values()))
+            floor = min(floor, *(s for s, _ in self._open.values()))
         for n in [n for n in self._samples if n < floor]:
             del self._samples[n]

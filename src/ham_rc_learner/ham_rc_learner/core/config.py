@@ -6,16 +6,16 @@ The schema and the reading of ROS 2 parameter files live in :mod:`ham_rc_msgs_py
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ham_rc_learner.core.laws import OptimalCost, ReversalCost, TrackingCost
 from ham_rc_learner.core.procedure import FreezeReplay, ProcedureSettings, StopRule
 from ham_rc_learner.core.references import (
     sample_times,
-    samples_per_period,
     tracking_reference,
     via_reference,
     window,
@@ -25,28 +25,33 @@ from ham_rc_msgs_py.params import (
     ConfigError,
     merge_sections,
     read_parameter_file,
+    rest_samples,
+    samples_per_period,
     validate_parameters,
 )
 from ham_rc_plant.factory import plant_from_parameters
 from ham_rc_plant.simulator import SampledPlant
 
 __all__ = [
-    "ConfigError",
     "SCHEMA",
+    "ConfigError",
     "ExperimentConfig",
-    "load_config",
     "config_from_parameters",
+    "load_config",
 ]
 
 
-def config_from_parameters(values: dict[str, Any], source: str = "<parameters>") -> "ExperimentConfig":
+def config_from_parameters(
+    values: dict[str, Any], source: str = "<parameters>"
+) -> ExperimentConfig:
     """Validate a flat ``{name: value}`` dict against the whole schema and build the config."""
     return ExperimentConfig(validate_parameters(values), source)
 
 
-def load_config(path: str | Path) -> "ExperimentConfig":
+def load_config(path: str | Path) -> ExperimentConfig:
     """Load and validate an experiment config file (a ROS 2 parameter file)."""
     return config_from_parameters(merge_sections(read_parameter_file(path)), str(path))
+
 
 @dataclass(frozen=True)
 class ExperimentConfig:
@@ -58,10 +63,7 @@ class ExperimentConfig:
 
     def __post_init__(self) -> None:
         v = self.values
-        try:
-            n = samples_per_period(v["period_s"], v["rate_hz"])
-        except ValueError as exc:
-            raise ConfigError(f"period_s: {exc}") from None
+        n = samples_per_period(v["period_s"], v["rate_hz"])
         object.__setattr__(self, "n_samples", n)
         if v["mode"] == "optimal":
             times, poses = v["optimal.via_times_s"], v["optimal.via_poses"]
@@ -100,11 +102,15 @@ class ExperimentConfig:
         v = self.values
         if self.mode == "tracking":
             return tracking_reference(
-                t, self.period_s, v["reference.theta2_start_fraction"],
+                t,
+                self.period_s,
+                v["reference.theta2_start_fraction"],
                 v["reference.theta2_amplitude"],
             )
-        poses = [v["optimal.via_poses"][2 * i: 2 * i + 2] for i in range(len(v["optimal.via_times_s"]))]
-        return via_reference(t, v["optimal.via_times_s"], poses)
+        poses = [
+            v["optimal.via_poses"][2 * i : 2 * i + 2] for i in range(len(v["optimal.via_times_s"]))
+        ]
+        return via_reference(t, v["optimal.via_times_s"], np.asarray(poses, dtype=float))
 
     def cost(self) -> ReversalCost:
         """Return the cost of the experiment: (26) for tracking, (28) for optimal."""
@@ -140,4 +146,4 @@ class ExperimentConfig:
         return plant_from_parameters(self.values)
 
     def max_rest_samples(self) -> int:
-        return int(math.ceil(self.values["max_rest_s"] * self.rate_hz))
+        return rest_samples(self.values["max_rest_s"], self.rate_hz)

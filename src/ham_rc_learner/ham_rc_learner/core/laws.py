@@ -23,12 +23,12 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
-    "reverse",
-    "inner",
+    "OptimalCost",
     "ReversalCost",
     "TrackingCost",
-    "OptimalCost",
+    "inner",
     "perturbed_input",
+    "reverse",
     "updated_input",
 ]
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import pickle
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -83,9 +84,10 @@ class ReversalLearner:
     def record(self, period: int, y: np.ndarray) -> float:
         """Store the output buffer of ``period`` and return its cost Γ(y, ū)."""
         y = np.array(y, dtype=float)  # a copy: the caller may reuse its buffer
-        if y.shape != (self.n_samples, 2):
+        expected = (self.n_samples, 2)
+        if y.shape != expected:
             raise LearnerError(
-                f"period {period}: output buffer has shape {y.shape}, expected {(self.n_samples, 2)}"
+                f"period {period}: output buffer has shape {y.shape}, expected {expected}"
             )
         self.outputs[period] = y
         return self.cost.value(y, self._input(period))
@@ -101,7 +103,7 @@ class ReversalLearner:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
 
-    def restore(self, path: str | Path) -> dict[str, object]:
+    def restore(self, path: str | Path) -> dict[str, Any]:
         """Load the memory written by :meth:`save`; return the extra fields saved with it."""
         with Path(path).open("rb") as fh:
             state = pickle.load(fh)

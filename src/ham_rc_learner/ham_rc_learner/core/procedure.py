@@ -31,19 +31,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from enum import Enum
+from typing import Any
+
 from ham_rc_msgs_py.errors import HamRcError
 
 __all__ = [
-    "Phase",
     "Action",
-    "StopRule",
     "FreezeReplay",
-    "ProcedureSettings",
     "PeriodPlan",
-    "PeriodResult",
     "PeriodReport",
+    "PeriodResult",
+    "Phase",
     "ProcedureError",
+    "ProcedureSettings",
     "RepetitiveProcedure",
+    "StopRule",
 ]
 
 
@@ -112,7 +114,9 @@ class ProcedureSettings:
         if not (isinstance(self.max_periods, int) and self.max_periods >= 1):
             raise ValueError(f"max_periods: must be a whole number >= 1, got {self.max_periods!r}")
         if not (isinstance(self.max_backoffs, int) and self.max_backoffs >= 0):
-            raise ValueError(f"max_backoffs: must be a whole number >= 0, got {self.max_backoffs!r}")
+            raise ValueError(
+                f"max_backoffs: must be a whole number >= 0, got {self.max_backoffs!r}"
+            )
         object.__setattr__(self, "stop_rule", StopRule(self.stop_rule))
         object.__setattr__(self, "freeze_replay", FreezeReplay(self.freeze_replay))
 
@@ -164,6 +168,10 @@ class _Accepted:
 class RepetitiveProcedure:
     """Step 0 / i(a) / i(b) of §3.1 driven by events; see the module docstring."""
 
+    _accepted: _Accepted | None  # the last accepted base period and its cost
+    _next: tuple[Phase, Action, int | None, int | None] | None  # what the next plan does
+    _last_cost: float  # the cost of the last complete period
+
     def __init__(self, settings: ProcedureSettings) -> None:
         self.settings = settings
         self._reset_learning()
@@ -181,7 +189,7 @@ class RepetitiveProcedure:
         self.history: list[PeriodReport] = []
 
     # -- tuning ----------------------------------------------------------------------------
-    def update_settings(self, **changes: object) -> None:
+    def update_settings(self, **changes: Any) -> None:
         """Replace settings (validated); they apply from the next plan on."""
         self.settings = replace(self.settings, **changes)
 
@@ -225,7 +233,12 @@ class RepetitiveProcedure:
             self._costs[self.current.period] = None
             self._phases[self.current.period] = self.current.phase
         base = self._accepted.period if self._accepted is not None else None
-        self._next = (Phase.FROZEN, Action.REPLAY if base is not None else Action.INITIAL, base, None)
+        self._next = (
+            Phase.FROZEN,
+            Action.REPLAY if base is not None else Action.INITIAL,
+            base,
+            None,
+        )
         self._requests.clear()
         self.frozen_at = self.current.period if self.current is not None else None
 
@@ -255,6 +268,7 @@ class RepetitiveProcedure:
         self._phases[plan.period] = plan.phase
         self._collect(plan.period)
         if result.complete:
+            assert result.cost is not None  # checked above
             self._last_cost = result.cost
             self._judge(plan, result.cost)
         else:
@@ -281,12 +295,12 @@ class RepetitiveProcedure:
 
     # -- internals -------------------------------------------------------------------------
     def _reset_learning(self) -> None:
-        self._accepted: _Accepted | None = None
+        self._accepted = None
         self._updates = 0  # i: accepted updates so far
         self._gain_scale = 1.0
         self._backoffs = 0
         self._last_cost = math.nan
-        self._next: tuple[Phase, Action, int | None, int | None] | None = None
+        self._next = None
 
     def _collect(self, period: int) -> None:
         if period in self._costs and period in self._rests:
@@ -321,7 +335,9 @@ class RepetitiveProcedure:
             self._next = (Phase.BASE, Action.UPDATE, acc.period, acc.perturbed)
         else:
             self.frozen_at = plan.period
-            replay = plan.period if s.freeze_replay is FreezeReplay.STOPPED else self._accepted.period
+            replay = (
+                plan.period if s.freeze_replay is FreezeReplay.STOPPED else self._accepted.period
+            )
             self._next = (Phase.FROZEN, Action.REPLAY, replay, None)
 
     def _apply_requests(self, last: PeriodPlan) -> None:
@@ -330,7 +346,9 @@ class RepetitiveProcedure:
                 self._reset_learning()
                 self.frozen_at = None
                 self._next = (Phase.BASE, Action.INITIAL, None, None)
-            elif request == "freeze" and self._next is not None and self._next[0] is not Phase.FROZEN:
+            elif (
+                request == "freeze" and self._next is not None and self._next[0] is not Phase.FROZEN
+            ):
                 base = self._accepted.period if self._accepted is not None else None
                 action = Action.REPLAY if base is not None else Action.INITIAL
                 self.frozen_at = last.period

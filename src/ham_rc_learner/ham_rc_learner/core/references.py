@@ -10,13 +10,15 @@ import math
 
 import numpy as np
 
+from ham_rc_msgs_py.params import samples_per_period
+
 __all__ = [
     "sample_times",
     "theta1_reference",
     "theta2_reference",
     "tracking_reference",
-    "window",
     "via_reference",
+    "window",
 ]
 
 
@@ -24,16 +26,6 @@ def sample_times(period_s: float, rate_hz: float) -> np.ndarray:
     """Return the sample times ``k / rate`` of one period, ``N = round(L · rate)`` of them."""
     n = samples_per_period(period_s, rate_hz)
     return np.arange(n) / rate_hz
-
-
-def samples_per_period(period_s: float, rate_hz: float) -> int:
-    """Return ``N = L · rate``; raise ValueError unless it is a positive whole number."""
-    n = period_s * rate_hz
-    if not (math.isfinite(n) and n >= 1 and abs(n - round(n)) < 1e-9 * max(1.0, n)):
-        raise ValueError(
-            f"period_s * rate_hz must be a positive whole number of samples, got {n!r}"
-        )
-    return int(round(n))
 
 
 def theta1_reference(t: np.ndarray, period_s: float = 4.0) -> np.ndarray:

@@ -16,10 +16,16 @@ from typing import Any
 
 import numpy as np
 
-from ham_rc_learner.core.procedure import Phase, PeriodReport
+from ham_rc_learner.core.procedure import PeriodReport, Phase
 
-__all__ = ["PERIODS_HEADER", "write_periods_csv", "read_periods_csv", "summarize", "write_summary",
-           "write_trajectories"]
+__all__ = [
+    "PERIODS_HEADER",
+    "read_periods_csv",
+    "summarize",
+    "write_periods_csv",
+    "write_summary",
+    "write_trajectories",
+]
 
 PERIODS_HEADER = ("period", "phase", "cost", "excess_time_s", "t0_s")
 
@@ -41,12 +47,16 @@ def read_periods_csv(path: Path) -> list[PeriodReport]:
     if not rows or tuple(rows[0]) != PERIODS_HEADER:
         raise ValueError(f"{path}: header must be {','.join(PERIODS_HEADER)}")
     return [
-        PeriodReport(int(r[0]), Phase(r[1]), float(r[2]) if r[2] else None, float(r[3]), float(r[4]))
+        PeriodReport(
+            int(r[0]), Phase(r[1]), float(r[2]) if r[2] else None, float(r[3]), float(r[4])
+        )
         for r in rows[1:]
     ]
 
 
-def summarize(reports: Sequence[PeriodReport], frozen_at: int | None, **extra: Any) -> dict[str, Any]:
+def summarize(
+    reports: Sequence[PeriodReport], frozen_at: int | None, **extra: Any
+) -> dict[str, Any]:
     """Return the summary of an experiment: first and last base-or-frozen cost, freeze, count."""
     judged = [r for r in reports if r.phase is not Phase.PERTURBED and r.cost is not None]
     summary: dict[str, Any] = {
@@ -79,10 +89,16 @@ def write_summary(path: Path, summary: dict[str, Any]) -> None:
     Path(path).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
 
 
-def write_trajectories(path: Path, times: np.ndarray, reference: np.ndarray,
-                       outputs: dict[int, np.ndarray], inputs: dict[int, np.ndarray]) -> None:
+def write_trajectories(
+    path: Path,
+    times: np.ndarray,
+    reference: np.ndarray,
+    outputs: dict[int, np.ndarray],
+    inputs: dict[int, np.ndarray],
+) -> None:
     """Write per-period outputs/inputs as ``y_<period>``/``u_<period>`` arrays plus the grid."""
     arrays = {"times": times, "reference": reference}
     arrays.update({f"y_{p}": y for p, y in outputs.items()})
     arrays.update({f"u_{p}": u for p, u in inputs.items()})
-    np.savez_compressed(path, **arrays)
+    save: Any = np.savez_compressed  # its stubs take **arrays for allow_pickle
+    save(path, **arrays)

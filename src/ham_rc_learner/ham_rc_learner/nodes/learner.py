@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray, UInt64
 from ham_rc_learner.core.buffer import PeriodBuffer, PeriodOutcome
 from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.memory import LearnerError, ReversalLearner
-from ham_rc_learner.core.procedure import Action, Phase, PeriodPlan
+from ham_rc_learner.core.procedure import Action, PeriodPlan, Phase
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import (
     Feedforward,
@@ -36,7 +36,7 @@ from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
 
-__all__ = ["LearnerNode", "plan_from_fields", "main"]
+__all__ = ["LearnerNode", "main", "plan_from_fields"]
 
 ACK_EVERY = 50
 
@@ -44,8 +44,13 @@ ACK_EVERY = 50
 def plan_from_fields(f: dict[str, Any]) -> PeriodPlan:
     """Return the PeriodPlan of a decoded ``plan`` record."""
     return PeriodPlan(
-        period=f["period"], phase=Phase(f["phase"]), action=Action(f["action"]), base=f["base"],
-        perturbed=f["perturbed"], gain=f["gain"], epsilon=f["epsilon"],
+        period=f["period"],
+        phase=Phase(f["phase"]),
+        action=Action(f["action"]),
+        base=f["base"],
+        perturbed=f["perturbed"],
+        gain=f["gain"],
+        epsilon=f["epsilon"],
         error_bound=f["error_bound"],
     )
 
@@ -70,12 +75,15 @@ class LearnerNode(Node):
             try:
                 extra = self.learner.restore(self.checkpoint)
             except Exception as exc:  # noqa: BLE001 - any unreadable file: refuse, keep it
-                raise ConfigError(f"checkpoint_path: cannot restore {self.checkpoint} ({exc!r}); "
-                                  "move it away to start afresh") from None
+                raise ConfigError(
+                    f"checkpoint_path: cannot restore {self.checkpoint} ({exc!r}); "
+                    "move it away to start afresh"
+                ) from None
             self._done_plans = set(extra.get("done_plans", ()))
             self.get_logger().info(
                 f"resumed from {self.checkpoint}: periods {sorted(self.learner.inputs)} in memory, "
-                f"last plan {max(self._done_plans, default=None)}")
+                f"last plan {max(self._done_plans, default=None)}"
+            )
 
         self.pub_ff = self.create_publisher(Float64MultiArray, names.FEEDFORWARD, qos.CONTROL)
         self.pub_result = self.create_publisher(DiagnosticStatus, names.PERIOD_RESULT, qos.CONTROL)
@@ -90,7 +98,8 @@ class LearnerNode(Node):
             # A wall-clock timer: the sim clock stands still until the plant hears from us.
             self.create_timer(0.1, self._ack, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
-            f"{self.config.mode} learner, {self.config.n_samples} samples per period")
+            f"{self.config.mode} learner, {self.config.n_samples} samples per period"
+        )
 
     # -- samples --------------------------------------------------------------------------
     def _on_sample(self, msg: JointState) -> None:
@@ -135,8 +144,10 @@ class LearnerNode(Node):
         for out in outcomes:
             if out.y is None:
                 cost = None
+                n = self.config.n_samples
                 self.get_logger().warning(
-                    f"period {out.period} incomplete: {out.received}/{self.config.n_samples} samples")
+                    f"period {out.period} incomplete: {out.received}/{n} samples"
+                )
             else:
                 try:
                     cost = self.learner.record(out.period, out.y)
@@ -144,14 +155,22 @@ class LearnerNode(Node):
                     self.get_logger().error(str(exc))
                     continue
                 self._save()
-            self.pub_result.publish(record_to_msg("result", {
-                "period": out.period, "cost": cost, "complete": out.y is not None,
-                "samples": out.received}))
+            self.pub_result.publish(
+                record_to_msg(
+                    "result",
+                    {
+                        "period": out.period,
+                        "cost": cost,
+                        "complete": out.y is not None,
+                        "samples": out.received,
+                    },
+                )
+            )
 
     # -- plans ----------------------------------------------------------------------------
     def _on_plan(self, msg: DiagnosticStatus) -> None:
         try:
-            kind, f = record_from_msg(msg)
+            _, f = record_from_msg(msg)
             plan = plan_from_fields(f)
         except (MessageError, ValueError) as exc:
             self.get_logger().warning(f"plan ignored: {exc}")
@@ -165,9 +184,9 @@ class LearnerNode(Node):
             return
         self._done_plans.add(plan.period)
         self._save()
-        self.pub_ff.publish(feedforward_to_msg(
-            Feedforward(plan.period, plan.error_bound, plan.phase.value, u)))
-
+        self.pub_ff.publish(
+            feedforward_to_msg(Feedforward(plan.period, plan.error_bound, plan.phase.value, u))
+        )
 
     def _save(self) -> None:
         if self.checkpoint:

@@ -22,23 +22,28 @@ and ``rate_hz`` (from the experiment config, to turn sample stamps into sample i
 
 from __future__ import annotations
 
+import functools
 import struct
 import sys
 from typing import Any
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt64
 
 from ham_rc_msgs_py import names, qos
-from ham_rc_msgs_py.bag import STORAGES, TOPIC_TYPES, BagError, BagWriter, make_custom_data, topic_qos
+from ham_rc_msgs_py.bag import (
+    TOPIC_TYPES,
+    BagError,
+    BagWriter,
+    make_custom_data,
+    topic_qos,
+)
 from ham_rc_msgs_py.interfaces import message_class
-from ham_rc_msgs_py.params import ConfigError
-from ham_rc_msgs_py.runtime import make_executor
+from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
+from ham_rc_msgs_py.ros_params import declare_schema_parameters
+from ham_rc_msgs_py.runtime import run_node
 
 __all__ = ["FIRST_MESSAGE", "RECORDER_NODE", "RecorderNode", "main", "to_bag_qos"]
 
@@ -64,11 +69,16 @@ def to_bag_qos(profile: QoSProfile):
     from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
 
     return Qos(
-        QosHistory(int(profile.history)), int(profile.depth),
-        QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
-        _qos_time(profile.deadline), _qos_time(profile.lifespan),
-        QosLiveliness(int(profile.liveliness)), _qos_time(profile.liveliness_lease_duration),
-        bool(profile.avoid_ros_namespace_conventions))
+        QosHistory(int(profile.history)),
+        int(profile.depth),
+        QosReliability(int(profile.reliability)),
+        QosDurability(int(profile.durability)),
+        _qos_time(profile.deadline),
+        _qos_time(profile.lifespan),
+        QosLiveliness(int(profile.liveliness)),
+        _qos_time(profile.liveliness_lease_duration),
+        bool(profile.avoid_ros_namespace_conventions),
+    )
 
 
 def recording_qos(topic: str, offered: list[QoSProfile] | None = None) -> QoSProfile:
@@ -84,18 +94,17 @@ def recording_qos(topic: str, offered: list[QoSProfile] | None = None) -> QoSPro
     else:
         offered = offered or []
         reliable = bool(offered) and all(
-            p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
+            p.reliability == ReliabilityPolicy.RELIABLE for p in offered
+        )
         latched = bool(offered) and all(
-            p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
+            p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered
+        )
         reliability = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
         durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
         depth = _RECORD_DEPTH
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability,
-                      durability=durability)
-
-
-def _doc(text: str, read_only: bool = True) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, read_only=read_only)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability, durability=durability
+    )
 
 
 class RecorderNode(Node):
@@ -103,40 +112,28 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(RECORDER_NODE, **kwargs)
-        p = self.declare_parameter
-        p("bag_path", "", _doc("directory of the new bag (required; must not exist)"))
-        p("storage", "mcap", _doc("storage plugin: mcap or sqlite3"))
-        p("topics", list(names.PROJECT_TOPICS), _doc("topics to record"))
-        p("config_path", "", _doc("experiment config file; its text goes into the custom data"))
-        p("flush_period_s", 0.5, _doc("data reaches the file at least this often [s]"))
-        p("min_free_mb", 16.0, _doc("stop (or refuse to start) below this free space [MiB]"))
-        p("rate_hz", 1000.0, _doc("sample rate, to index samples by stamp (from the config)"))
-        bag_path = str(self.get_parameter("bag_path").value)
-        storage = str(self.get_parameter("storage").value)
-        topics = [str(t) for t in self.get_parameter("topics").value]
-        flush_s = float(self.get_parameter("flush_period_s").value)
-        min_free_mb = float(self.get_parameter("min_free_mb").value)
-        self.rate_hz = float(self.get_parameter("rate_hz").value)
+        params = params_for(RECORDER_NODE)
+        values = validate_parameters(declare_schema_parameters(self, params), params)
+        bag_path, storage = values["bag_path"], values["storage"]
+        topics, flush_s = values["topics"], values["flush_period_s"]
+        self.rate_hz = values["rate_hz"]
         if not bag_path:
             raise ConfigError("bag_path: required (the directory of the new bag)")
-        if storage not in STORAGES:
-            raise ConfigError(f"storage: must be one of {', '.join(STORAGES)}, got {storage!r}")
         if not topics or any(not t.startswith("/") for t in topics):
             raise ConfigError(f"topics: must be absolute topic names, got {topics!r}")
-        if not 0.0 < flush_s <= 10.0:
-            raise ConfigError(f"flush_period_s: must be in (0, 10], got {flush_s!r}")
-        if not min_free_mb >= 0.0:
-            raise ConfigError(f"min_free_mb: must be >= 0, got {min_free_mb!r}")
-        if not self.rate_hz > 0.0:
-            raise ConfigError(f"rate_hz: must be > 0, got {self.rate_hz!r}")
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         try:
-            custom = make_custom_data(self.get_parameter("config_path").value, self.sim_time)
+            custom = make_custom_data(values["config_path"], self.sim_time)
         except BagError as exc:
             raise ConfigError(f"config_path: {exc}") from None
         self.failure: str | None = None
-        self.writer = BagWriter(bag_path, storage, custom, flush_period_s=flush_s,
-                                min_free_bytes=int(min_free_mb * 2**20))
+        self.writer = BagWriter(
+            bag_path,
+            storage,
+            custom,
+            flush_period_s=flush_s,
+            min_free_bytes=int(values["min_free_mb"] * 2**20),
+        )
         self.writer.open()  # BagError: exists, cannot be created, disk full
 
         try:
@@ -154,12 +151,15 @@ class RecorderNode(Node):
             self._highest = -1
             self._acked = 0
             if self.sim_time:
-                self.pub_ack = self.create_publisher(UInt64, names.ack_topic(RECORDER_NODE), qos.ACKS)
+                self.pub_ack = self.create_publisher(
+                    UInt64, names.ack_topic(RECORDER_NODE), qos.ACKS
+                )
                 self.create_timer(0.1, self._ack, clock=steady)
             self.get_logger().info(
                 f"recording {len(self._types)} topics to {bag_path} ({storage})"
                 + (f", waiting for {', '.join(self._pending)}" if self._pending else "")
-                + (", acknowledging samples (sim time)" if self.sim_time else ""))
+                + (", acknowledging samples (sim time)" if self.sim_time else "")
+            )
         except BaseException:
             self.writer.close()
             raise
@@ -175,16 +175,24 @@ class RecorderNode(Node):
         # without messages. Offered QoS: the publishers' if already discovered, else (project
         # topics) the profile the project publishes with.
         infos = self.get_publishers_info_by_topic(topic)
-        profiles = [i.qos_profile for i in infos] or offered or (
-            [topic_qos(topic)] if topic_qos(topic) is not None else [])
+        profiles = (
+            [i.qos_profile for i in infos]
+            or offered
+            or ([topic_qos(topic)] if topic_qos(topic) is not None else [])
+        )
         try:
             self.writer.add_topic(topic, msgtype, [to_bag_qos(q) for q in profiles])
         except BagError as exc:
             self.get_logger().error(f"{topic} not recorded: {exc}")
             return
         self._types[topic] = msgtype
-        self.create_subscription(cls, topic, lambda data, t=topic: self._on_message(t, data),
-                                 recording_qos(topic, profiles), raw=True)
+        self.create_subscription(
+            cls,
+            topic,
+            functools.partial(self._on_message, topic),
+            recording_qos(topic, profiles),
+            raw=True,
+        )
 
     def _discover(self) -> None:
         """Subscribe the pending (non-project) topics once a publisher shows their type."""
@@ -208,12 +216,13 @@ class RecorderNode(Node):
                 self.get_logger().info(f"{FIRST_MESSAGE} {topic}")
             self.writer.write(topic, stamp, data)
         except (OSError, BagError) as exc:
-            self._fail(f"writing {self.writer.path} failed: {getattr(exc, 'strerror', None) or exc}")
+            self._fail(
+                f"writing {self.writer.path} failed: {getattr(exc, 'strerror', None) or exc}"
+            )
             return
         if topic == names.JOINT_STATES and self.pub_ack is not None:
             n = self._sample_index(data)
-            if n > self._highest:
-                self._highest = n
+            self._highest = max(self._highest, n)
             if self._highest + 1 - self._acked >= ACK_EVERY:
                 self._ack()
 
@@ -263,8 +272,10 @@ class RecorderNode(Node):
             self.writer.close()
             counts = ", ".join(f"{t} {n}" for t, n in sorted(self.writer.counts.items()))
             # rclpy is shut down by now: print instead of logging (no rosout any more)
-            print(f"{RECORDER_NODE}: closed {self.writer.path}: {self._count()} messages "
-                  f"({counts})", flush=True)
+            print(
+                f"{RECORDER_NODE}: closed {self.writer.path}: {self._count()} messages ({counts})",
+                flush=True,
+            )
 
 
 def main(args: list[str] | None = None) -> int:
@@ -273,37 +284,7 @@ def main(args: list[str] | None = None) -> int:
     Exit status: 0 after Ctrl-C / SIGTERM with the bag closed; 1 if the bag cannot be written;
     2 on a bad parameter. Errors are one line on stderr.
     """
-    rclpy.init(args=args)
-    node: RecorderNode | None = None
-    status = 0
-    try:
-        node = RecorderNode()
-        executor = make_executor()
-        executor.add_node(node)
-        while rclpy.ok(context=node.context) and node.failure is None:
-            executor.spin_once(timeout_sec=0.1)
-        if node.failure is not None:
-            print(f"{RECORDER_NODE}: error: {node.failure}", file=sys.stderr)
-            status = 1
-    except ConfigError as exc:
-        print(f"{RECORDER_NODE}: error: {exc}", file=sys.stderr)
-        status = 2
-    except BagError as exc:
-        print(f"{RECORDER_NODE}: error: {exc}", file=sys.stderr)
-        status = 1
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.shutdown()
-            except BagError as exc:
-                print(f"{RECORDER_NODE}: error: {exc}", file=sys.stderr)
-                status = 1
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return status
+    return run_node(RECORDER_NODE, RecorderNode, args)
 
 
 if __name__ == "__main__":  # pragma: no cover

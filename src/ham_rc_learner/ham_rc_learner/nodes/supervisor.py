@@ -18,8 +18,8 @@ import json
 import os
 import pickle
 import sys
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -42,11 +42,20 @@ from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, 
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
 
-__all__ = ["SupervisorNode", "SETTINGS_PARAMETERS", "main"]
+__all__ = ["SETTINGS_PARAMETERS", "SupervisorNode", "main"]
 
 #: Parameters that map one-to-one onto ProcedureSettings fields.
-SETTINGS_PARAMETERS = ("gain", "error_bound", "epsilon", "max_periods", "gain_decay",
-                       "stop_rule", "freeze_replay", "backoff_factor", "max_backoffs")
+SETTINGS_PARAMETERS = (
+    "gain",
+    "error_bound",
+    "epsilon",
+    "max_periods",
+    "gain_decay",
+    "stop_rule",
+    "freeze_replay",
+    "backoff_factor",
+    "max_backoffs",
+)
 
 
 class SupervisorNode(Node):
@@ -68,8 +77,12 @@ class SupervisorNode(Node):
 
         self.pub_plan = self.create_publisher(DiagnosticStatus, names.PLAN, qos.CONTROL)
         self.pub_report = self.create_publisher(DiagnosticStatus, names.PERIOD_REPORT, qos.REPORTS)
-        self.pub_state = self.create_publisher(DiagnosticStatus, names.SUPERVISOR_STATE, qos.LATCHED)
-        self.create_subscription(DiagnosticStatus, names.PERIOD_RESULT, self._on_result, qos.CONTROL)
+        self.pub_state = self.create_publisher(
+            DiagnosticStatus, names.SUPERVISOR_STATE, qos.LATCHED
+        )
+        self.create_subscription(
+            DiagnosticStatus, names.PERIOD_RESULT, self._on_result, qos.CONTROL
+        )
         self.create_subscription(DiagnosticStatus, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
         self.create_service(Trigger, names.SRV_START, self._srv_start)
         self.create_service(Trigger, names.SRV_STOP, self._srv_stop)
@@ -95,13 +108,17 @@ class SupervisorNode(Node):
         return {k: v for k, v in changes.items() if k in SETTINGS_PARAMETERS}
 
     def _apply_settings(self, parameters: list[Parameter]) -> None:
-        changes = {p.name: validate_value(self._params[p.name], _plain(p.value))
-                   for p in parameters if p.name in SETTINGS_PARAMETERS}
+        changes = {
+            p.name: validate_value(self._params[p.name], _plain(p.value))
+            for p in parameters
+            if p.name in SETTINGS_PARAMETERS
+        }
         if changes:
             self.procedure.update_settings(**changes)
             current = self.procedure.current.period if self.procedure.current else 0
             self.get_logger().info(
-                f"{', '.join(f'{k}={v}' for k, v in changes.items())} from period {current + 1} on")
+                f"{', '.join(f'{k}={v}' for k, v in changes.items())} from period {current + 1} on"
+            )
 
     # -- procedure events -------------------------------------------------------------------
     def _start(self) -> str:
@@ -115,8 +132,10 @@ class SupervisorNode(Node):
         if self.procedure.stopped:
             was_fault = self.procedure.fault is not None
             plan = self.procedure.resume()
-            self._set_state("frozen" if was_fault else "running", "replaying the last good input"
-                            if was_fault else "")
+            self._set_state(
+                "frozen" if was_fault else "running",
+                "replaying the last good input" if was_fault else "",
+            )
             self._save()
             if plan is not None:
                 self._send(plan)
@@ -125,20 +144,35 @@ class SupervisorNode(Node):
         return "already running"
 
     def _send(self, plan: PeriodPlan) -> None:
-        self.pub_plan.publish(record_to_msg("plan", {
-            "period": plan.period, "phase": plan.phase, "action": plan.action, "base": plan.base,
-            "perturbed": plan.perturbed, "gain": plan.gain, "epsilon": plan.epsilon,
-            "error_bound": plan.error_bound}))
+        self.pub_plan.publish(
+            record_to_msg(
+                "plan",
+                {
+                    "period": plan.period,
+                    "phase": plan.phase,
+                    "action": plan.action,
+                    "base": plan.base,
+                    "perturbed": plan.perturbed,
+                    "gain": plan.gain,
+                    "epsilon": plan.epsilon,
+                    "error_bound": plan.error_bound,
+                },
+            )
+        )
 
     def _on_result(self, msg: DiagnosticStatus) -> None:
         try:
             _, f = record_from_msg(msg)
-            plan = self.procedure.on_period_result(PeriodResult(f["period"], f["cost"], f["complete"]))
+            plan = self.procedure.on_period_result(
+                PeriodResult(f["period"], f["cost"], f["complete"])
+            )
         except (MessageError, ProcedureError) as exc:
             self.get_logger().warning(f"result ignored: {exc}")
             return
         if not f["complete"]:
-            self.get_logger().warning(f"period {f['period']} incomplete ({f['samples']} samples): repeated")
+            self.get_logger().warning(
+                f"period {f['period']} incomplete ({f['samples']} samples): repeated"
+            )
         # Reports first, then the save: a state file never holds a report already published
         # (a restart would publish it again).
         self._flush_reports()
@@ -159,8 +193,12 @@ class SupervisorNode(Node):
             return
         rate = f["rate_hz"]
         try:
-            self.procedure.on_rest(f["period"], f["start_sample"] / rate, f["end_sample"] / rate,
-                                   f["ready_sample"] / rate)
+            self.procedure.on_rest(
+                f["period"],
+                f["start_sample"] / rate,
+                f["end_sample"] / rate,
+                f["ready_sample"] / rate,
+            )
         except ProcedureError as exc:
             self.get_logger().warning(f"rest event ignored: {exc}")
             return
@@ -170,8 +208,10 @@ class SupervisorNode(Node):
     def _fault(self, reason: str) -> None:
         """Stop learning, keep the last accepted input, say so on the state topic."""
         self.procedure.on_fault(reason)
-        self.get_logger().error(f"fault: {reason}; learning stopped, ū = 0, last good input kept "
-                                "(call start to replay it)")
+        self.get_logger().error(
+            f"fault: {reason}; learning stopped, ū = 0, last good input kept "
+            "(call start to replay it)"
+        )
         self._set_state("fault", reason)
         self._flush_reports()
         self._save()
@@ -186,8 +226,10 @@ class SupervisorNode(Node):
             elif peer in self._peers_seen:
                 lost.append(peer)
         if lost and self.state in ("running", "frozen"):
-            self._set_state("degraded", f"{', '.join(lost)} lost: the plant rests at ū = 0 "
-                            "after its current period")
+            self._set_state(
+                "degraded",
+                f"{', '.join(lost)} lost: the plant rests at ū = 0 after its current period",
+            )
             self.get_logger().error(self.detail)
         elif not lost and self.state == "degraded":
             self.get_logger().info("all peers back")
@@ -199,8 +241,11 @@ class SupervisorNode(Node):
         path = Path(self.state_path)
         tmp = path.with_name(path.name + ".tmp")
         with tmp.open("wb") as fh:
-            pickle.dump({"procedure": self.procedure, "state": self.state, "detail": self.detail},
-                        fh, protocol=pickle.HIGHEST_PROTOCOL)
+            pickle.dump(
+                {"procedure": self.procedure, "state": self.state, "detail": self.detail},
+                fh,
+                protocol=pickle.HIGHEST_PROTOCOL,
+            )
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -213,8 +258,10 @@ class SupervisorNode(Node):
                 saved = pickle.load(fh)
             procedure = saved["procedure"]
         except Exception as exc:  # noqa: BLE001 - any unreadable file: refuse, keep it
-            raise ConfigError(f"state_path: cannot restore {self.state_path} ({exc!r}); "
-                              "move it away to start afresh") from None
+            raise ConfigError(
+                f"state_path: cannot restore {self.state_path} ({exc!r}); "
+                "move it away to start afresh"
+            ) from None
         procedure.update_settings()  # the file's settings, re-validated
         self.procedure = procedure
         self.state, self.detail = saved["state"], saved["detail"]
@@ -232,12 +279,23 @@ class SupervisorNode(Node):
             self._set_state("frozen", f"since period {self.procedure.frozen_at}")
 
     def _publish_report(self, r: PeriodReport, total: int) -> None:
-        self.pub_report.publish(record_to_msg("report", {
-            "period": r.period, "phase": r.phase, "cost": r.cost, "excess_time_s": r.excess_time_s,
-            "t0_s": r.t0_s, "max_periods": total}))
+        self.pub_report.publish(
+            record_to_msg(
+                "report",
+                {
+                    "period": r.period,
+                    "phase": r.phase,
+                    "cost": r.cost,
+                    "excess_time_s": r.excess_time_s,
+                    "t0_s": r.t0_s,
+                    "max_periods": total,
+                },
+            )
+        )
         cost = "incomplete" if r.cost is None else f"{r.cost:.6g}"
         self.get_logger().info(
-            f"period {r.period}/{total} {r.phase.value} cost {cost} Δt {r.excess_time_s:.3f} s")
+            f"period {r.period}/{total} {r.phase.value} cost {cost} Δt {r.excess_time_s:.3f} s"
+        )
 
     def _set_state(self, state: str, detail: str) -> None:
         self.state, self.detail = state, detail
@@ -245,9 +303,17 @@ class SupervisorNode(Node):
 
     def _publish_state(self) -> None:
         current = self.procedure.current.period if self.procedure.current else 0
-        self.pub_state.publish(record_to_msg("state", {
-            "state": self.state, "period": current, "frozen_at": self.procedure.frozen_at,
-            "detail": self.detail}))
+        self.pub_state.publish(
+            record_to_msg(
+                "state",
+                {
+                    "state": self.state,
+                    "period": current,
+                    "frozen_at": self.procedure.frozen_at,
+                    "detail": self.detail,
+                },
+            )
+        )
 
     # -- services -------------------------------------------------------------------------
     def _srv_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -285,16 +351,28 @@ class SupervisorNode(Node):
         p = self.procedure
         last = p.history[-1] if p.history else None
         response.success = True
-        response.message = json.dumps({
-            "state": self.state, "detail": self.detail,
-            "period": p.current.period if p.current else 0,
-            "phase": p.current.phase.value if p.current else None,
-            "frozen_at": p.frozen_at, "max_periods": p.settings.max_periods, "fault": p.fault,
-            "gain": p.settings.gain, "error_bound": p.settings.error_bound,
-            "last_report": None if last is None else {
-                "period": last.period, "phase": last.phase.value, "cost": last.cost,
-                "excess_time_s": last.excess_time_s, "t0_s": last.t0_s},
-        })
+        response.message = json.dumps(
+            {
+                "state": self.state,
+                "detail": self.detail,
+                "period": p.current.period if p.current else 0,
+                "phase": p.current.phase.value if p.current else None,
+                "frozen_at": p.frozen_at,
+                "max_periods": p.settings.max_periods,
+                "fault": p.fault,
+                "gain": p.settings.gain,
+                "error_bound": p.settings.error_bound,
+                "last_report": None
+                if last is None
+                else {
+                    "period": last.period,
+                    "phase": last.phase.value,
+                    "cost": last.cost,
+                    "excess_time_s": last.excess_time_s,
+                    "t0_s": last.t0_s,
+                },
+            }
+        )
         return response
 
 

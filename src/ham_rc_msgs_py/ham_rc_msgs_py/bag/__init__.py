@@ -26,9 +26,6 @@ from ham_rc_msgs_py.bag.writer import BagWriter
 from ham_rc_msgs_py.errors import BagError
 
 __all__ = [
-    "BagError",
-    "BagReader",
-    "BagWriter",
     "KEY_CONFIG_PATH",
     "KEY_CONFIG_YAML",
     "KEY_RECORDER",
@@ -36,10 +33,13 @@ __all__ = [
     "KEY_VERSION",
     "RECORDER_ID",
     "RECORDING_MARKER",
-    "RepairResult",
     "STORAGES",
     "TOPIC_TYPES",
     "VERSION",
+    "BagError",
+    "BagReader",
+    "BagWriter",
+    "RepairResult",
     "deserialized",
     "make_custom_data",
     "open_bag",

@@ -21,17 +21,17 @@ from ham_rc_msgs_py import names
 from ham_rc_msgs_py.errors import BagError
 
 __all__ = [
-    "TOPIC_TYPES",
-    "STORAGES",
-    "SUFFIX",
-    "KEY_CONFIG_YAML",
     "KEY_CONFIG_PATH",
+    "KEY_CONFIG_YAML",
+    "KEY_RECORDER",
     "KEY_SIM_TIME",
     "KEY_VERSION",
-    "KEY_RECORDER",
-    "VERSION",
     "RECORDER_ID",
     "RECORDING_MARKER",
+    "STORAGES",
+    "SUFFIX",
+    "TOPIC_TYPES",
+    "VERSION",
     "make_custom_data",
     "msgdef_from_share",
     "storage_files",

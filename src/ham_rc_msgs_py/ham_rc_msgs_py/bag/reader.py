@@ -18,11 +18,20 @@ from rosbags.rosbag2 import Reader, ReaderError
 from ham_rc_msgs_py.bag.layout import storage_files, typestore
 from ham_rc_msgs_py.errors import BagError
 
-__all__ = ["BagReader", "open_bag", "deserialized"]
+__all__ = ["BagReader", "deserialized", "open_bag"]
 
 #: What rosbags raises on a damaged file, besides its own ReaderError.
-_DAMAGE = (OSError, sqlite3.Error, struct.error, ValueError, KeyError, TypeError,
-           AttributeError, AssertionError, IndexError)
+_DAMAGE = (
+    OSError,
+    sqlite3.Error,
+    struct.error,
+    ValueError,
+    KeyError,
+    TypeError,
+    AttributeError,
+    AssertionError,
+    IndexError,
+)
 
 
 class BagReader(Reader):
@@ -42,8 +51,9 @@ class BagReader(Reader):
     @property
     def storage_name(self) -> str:
         """``mcap`` or ``sqlite3``: the storage plugin of the bag's files."""
-        plugins = {type(s).__module__.rsplit("_", 1)[-1]
-                   for s in getattr(self.storage, "storages", [])}
+        plugins = {
+            type(s).__module__.rsplit("_", 1)[-1] for s in getattr(self.storage, "storages", [])
+        }
         return ", ".join(sorted(plugins)) or type(self.storage).__name__
 
 
@@ -58,13 +68,18 @@ def open_bag(path: str | Path, require_topics: Iterable[str] = ()) -> BagReader:
     if not path.exists():
         raise BagError(f"{path}: no such bag (the path does not exist)")
     if not path.is_dir():
-        hint = (" (give the bag directory, not its storage file)"
-                if path.suffix in (".mcap", ".db3") else "")
+        hint = (
+            " (give the bag directory, not its storage file)"
+            if path.suffix in (".mcap", ".db3")
+            else ""
+        )
         raise BagError(f"{path}: not a bag: a rosbag2 bag is a directory{hint}")
     if not (path / "metadata.yaml").is_file():
         if storage_files(path):
-            raise BagError(f"{path}: the bag was not closed (no metadata.yaml; was the recorder "
-                           f"killed?): `ham-rc bag repair {path}` rebuilds it")
+            raise BagError(
+                f"{path}: the bag was not closed (no metadata.yaml; was the recorder "
+                f"killed?): `ham-rc bag repair {path}` rebuilds it"
+            )
         raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)")
     reader = BagReader(path)
     try:
@@ -86,8 +101,9 @@ def open_bag(path: str | Path, require_topics: Iterable[str] = ()) -> BagReader:
     return reader
 
 
-def deserialized(reader: BagReader, connections: Iterable[Any] | None = None
-                 ) -> Iterator[tuple[Any, int, Any]]:
+def deserialized(
+    reader: BagReader, connections: Iterable[Any] | None = None
+) -> Iterator[tuple[Any, int, Any]]:
     """Yield ``(connection, timestamp_ns, message)`` in bag order, decoded from CDR.
 
     BagError if the storage file turns out to be truncated or damaged while reading.
@@ -98,17 +114,31 @@ def deserialized(reader: BagReader, connections: Iterable[Any] | None = None
         for conn, timestamp, raw in reader.messages(connections=chosen):
             yield conn, timestamp, store.deserialize_cdr(raw, conn.msgtype)
     except (ReaderError, *_DAMAGE) as exc:
-        raise BagError(f"{reader.path}: cannot read the bag's messages, truncated or corrupt? "
-                       f"({type(exc).__name__}: {exc})") from None
+        raise BagError(
+            f"{reader.path}: cannot read the bag's messages, truncated or corrupt? "
+            f"({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _reader_problem(text: str, path: Path) -> str:
     text = " ".join(text.split()).rstrip(".")
     low = text.lower()
-    if any(w in low for w in ("magic", "footer", "summary", "malformed", "not a database",
-                              "truncated", "missing tables")):
-        return (f"the storage file is truncated or damaged ({text}): "
-                f"`ham-rc bag repair {path}` rebuilds what it holds")
+    if any(
+        w in low
+        for w in (
+            "magic",
+            "footer",
+            "summary",
+            "malformed",
+            "not a database",
+            "truncated",
+            "missing tables",
+        )
+    ):
+        return (
+            f"the storage file is truncated or damaged ({text}): "
+            f"`ham-rc bag repair {path}` rebuilds what it holds"
+        )
     if "metadata" in low or "yaml" in low:
         return f"invalid metadata.yaml ({text})"
     return text

@@ -16,7 +16,7 @@ import sqlite3
 from contextlib import suppress
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, cast
 
 import yaml
 
@@ -46,8 +46,10 @@ class RepairResult:
             return f"{self.path}: the bag is complete, nothing to repair"
         stop = f"; scan stopped at {self.damage}" if self.damage else ""
         custom = "" if self.custom_data else "; no custom data found"
-        return (f"{self.path}: rebuilt with {self.messages} messages on {len(self.topics)} "
-                f"topics{stop}{custom}; original kept as {self.original}")
+        return (
+            f"{self.path}: rebuilt with {self.messages} messages on {len(self.topics)} "
+            f"topics{stop}{custom}; original kept as {self.original}"
+        )
 
 
 def repair(path: str | Path, force: bool = False) -> RepairResult:
@@ -72,12 +74,16 @@ def repair(path: str | Path, force: bool = False) -> RepairResult:
     """
     path = Path(path)
     if not path.is_dir():
-        raise BagError(f"{path}: not a bag directory" if path.exists() else
-                       f"{path}: no such bag (the path does not exist)")
+        raise BagError(
+            f"{path}: not a bag directory"
+            if path.exists()
+            else f"{path}: no such bag (the path does not exist)"
+        )
     files = [p for p in storage_files(path) if p.stem == path.name] or storage_files(path)
     if len(files) != 1:
-        raise BagError(f"{path}: expected one .mcap or .db3 storage file in the bag, found "
-                       f"{len(files)}")
+        raise BagError(
+            f"{path}: expected one .mcap or .db3 storage file in the bag, found {len(files)}"
+        )
     source = files[0]
     storage = "mcap" if source.suffix == ".mcap" else "sqlite3"
     if not force and (path / "metadata.yaml").exists():
@@ -139,8 +145,10 @@ def _free_name(candidate: Path) -> Path:
 
 
 def _recover_custom_data(path: Path) -> dict[str, str]:
-    for source, key in ((path / RECORDING_MARKER, None),
-                        (path / "metadata.yaml", "rosbag2_bagfile_information")):
+    for source, key in (
+        (path / RECORDING_MARKER, None),
+        (path / "metadata.yaml", "rosbag2_bagfile_information"),
+    ):
         try:
             tree = yaml.safe_load(source.read_text())
             if key is not None:
@@ -182,7 +190,7 @@ def _decompress(data: bytes, compression: str) -> bytes:
             from backports import zstd
         return bytes(zstd.decompress(data))
     if compression == "lz4":
-        from lz4.frame import decompress  # type: ignore[import-not-found]  # optional
+        from lz4.frame import decompress  # optional: only for lz4-compressed foreign files
 
         return bytes(decompress(data))
     raise _Damaged(f"unknown chunk compression {compression!r}")
@@ -198,14 +206,19 @@ def _copy_mcap(source: Path, writer: BagWriter) -> str | None:
     topics: dict[int, str] = {}
     with source.open("rb") as f:
         stream = _ExactReads(f)
-        reader = StreamReader(stream, emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
-                              record_size_limit=os.fstat(f.fileno()).st_size)
+        reader = StreamReader(
+            cast(IO[bytes], stream),  # it only calls read()
+            emit_chunks=True,
+            validate_crcs=True,
+            record_size_limit=os.fstat(f.fileno()).st_size,
+        )
         good = 8
         try:
             for record in reader.records:
                 if isinstance(record, Chunk):  # all of it or nothing
-                    plain = replace(record, compression="",
-                                    data=_decompress(record.data, record.compression))
+                    plain = replace(
+                        record, compression="", data=_decompress(record.data, record.compression)
+                    )
                     items = breakup_chunk(plain, validate_crc=True)
                 elif isinstance(record, (DataEnd, Footer)):
                     return None  # the data section ends
@@ -248,9 +261,14 @@ def _add_channel(writer: BagWriter, channel: Any, schemas: dict[int, Any]) -> No
     except BagError:
         # A type outside the Jazzy store and not installed: keep the recorded definition.
         msgdef = schema.data.decode()
-        writer.add_recorded_topic(channel.topic, schema.name, msgdef,
-                                  _hash_msgdef(schema.name, msgdef),
-                                  channel.message_encoding, offered)
+        writer.add_recorded_topic(
+            channel.topic,
+            schema.name,
+            msgdef,
+            _hash_msgdef(schema.name, msgdef),
+            channel.message_encoding,
+            offered,
+        )
 
 
 def _hash_msgdef(msgtype: str, msgdef: str) -> str:
@@ -283,8 +301,9 @@ def _copy_sqlite(source: Path, writer: BagWriter, work: Path) -> str | None:
         raise BagError(f"{source}: not a sqlite3 file ({exc})") from None
     try:
         try:
-            topics = conn.execute("SELECT id, name, type, serialization_format, "
-                                  "offered_qos_profiles FROM topics").fetchall()
+            topics = conn.execute(
+                "SELECT id, name, type, serialization_format, offered_qos_profiles FROM topics"
+            ).fetchall()
         except sqlite3.Error as exc:
             raise BagError(f"{source}: not a rosbag2 sqlite3 file ({exc})") from None
         by_id: dict[int, str] = {}
@@ -297,7 +316,8 @@ def _copy_sqlite(source: Path, writer: BagWriter, work: Path) -> str | None:
             by_id[tid] = name
         try:
             for tid, stamp, data in conn.execute(
-                    "SELECT topic_id, timestamp, data FROM messages ORDER BY id"):
+                "SELECT topic_id, timestamp, data FROM messages ORDER BY id"
+            ):
                 if tid in by_id:
                     writer.write(by_id[tid], stamp, bytes(data))
         except sqlite3.Error as exc:

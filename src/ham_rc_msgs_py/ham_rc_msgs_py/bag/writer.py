@@ -40,9 +40,14 @@ class BagWriter:
     ``flush()`` forces data to the file; ``close()`` writes the summary and metadata.yaml.
     """
 
-    def __init__(self, path: str | Path, storage: str = "mcap",
-                 custom: Mapping[str, str] | None = None, flush_period_s: float = 0.5,
-                 min_free_bytes: int = 0) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        storage: str = "mcap",
+        custom: Mapping[str, str] | None = None,
+        flush_period_s: float = 0.5,
+        min_free_bytes: int = 0,
+    ) -> None:
         if storage not in STORAGES:
             raise BagError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
         self.path = Path(path)
@@ -88,11 +93,15 @@ class BagWriter:
             raise
         try:
             marker = self.path / RECORDING_MARKER
-            marker.write_text(yaml.safe_dump(
-                {"storage": self.storage, "custom_data": self.custom}, sort_keys=True))
+            marker.write_text(
+                yaml.safe_dump(
+                    {"storage": self.storage, "custom_data": self.custom}, sort_keys=True
+                )
+            )
             if self.storage == "sqlite3":
                 # Short transactions; the journal makes a commit atomic under SIGKILL.
-                writer.storage.conn.commit()
+                storage: Any = writer.storage  # rosbags' sqlite3 storage: its connection
+                storage.conn.commit()
             self.flush()
         except OSError as exc:
             self.abort()
@@ -126,8 +135,10 @@ class BagWriter:
         except OSError as exc:
             with suppress(Exception):
                 writer.abort()
-            raise BagError(f"could not close bag {self.path} ({os_error_text(exc)}); what was "
-                           f"flushed is kept: `ham-rc bag repair {self.path}` rebuilds it") from None
+            raise BagError(
+                f"could not close bag {self.path} ({os_error_text(exc)}); what was "
+                f"flushed is kept: `ham-rc bag repair {self.path}` rebuilds it"
+            ) from None
         with suppress(OSError):
             (self.path / RECORDING_MARKER).unlink()
 
@@ -151,15 +162,28 @@ class BagWriter:
             msgdef, rihs01 = msgdef_from_share(msgtype)
             kwargs = {"msgdef": msgdef, "rihs01": rihs01}
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, offered_qos_profiles=list(offered_qos), **kwargs)
+            topic, msgtype, offered_qos_profiles=list(offered_qos), **kwargs
+        )
         self.counts[topic] = 0
 
-    def add_recorded_topic(self, topic: str, msgtype: str, msgdef: str, rihs01: str,
-                           encoding: str, offered_qos: Iterable[Any] = ()) -> None:
+    def add_recorded_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        msgdef: str,
+        rihs01: str,
+        encoding: str,
+        offered_qos: Iterable[Any] = (),
+    ) -> None:
         """Add a connection with a given message definition (a type not installed here)."""
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, msgdef=msgdef, rihs01=rihs01, serialization_format=encoding,
-            offered_qos_profiles=list(offered_qos))
+            topic,
+            msgtype,
+            msgdef=msgdef,
+            rihs01=rihs01,
+            serialization_format=encoding,
+            offered_qos_profiles=list(offered_qos),
+        )
         self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, data: bytes) -> None:
@@ -200,5 +224,7 @@ class BagWriter:
             return
         free = stat.f_bavail * stat.f_frsize
         if free < self.min_free_bytes:
-            raise BagError(f"only {free / 2**20:.1f} MiB free on the file system of {where} "
-                           f"(need {self.min_free_bytes / 2**20:.0f} MiB)")
+            raise BagError(
+                f"only {free / 2**20:.1f} MiB free on the file system of {where} "
+                f"(need {self.min_free_bytes / 2**20:.0f} MiB)"
+            )

@@ -12,12 +12,12 @@ The PD pre-feedback ``u = ū − K_P q − K_D q̇ + ∂V/∂qᵀ`` keeps the cl
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["ArmParameters", "PDPreFeedback", "ClosedLoopArm"]
+__all__ = ["ArmParameters", "ClosedLoopArm", "PDPreFeedback"]
 
 
 @dataclass(frozen=True)
@@ -81,9 +81,12 @@ class PDPreFeedback:
 class ClosedLoopArm:
     """The arm under PD pre-feedback: a Hamiltonian system with input ``ū`` and output ``q``.
 
-    :meth:`derivative_scalar` is the hot path used by the integrator; it works on Python floats
-    (a 4-state system is far faster that way than with small numpy arrays).
+    A :class:`~ham_rc_plant.models.base.ClosedLoopModel` with state ``x = (q1, q2, p1, p2)``.
+    :meth:`derivative_scalar` and :meth:`step` are the hot path; they work on Python floats (a
+    4-state system is far faster that way than with small numpy arrays).
     """
+
+    n_joints = 2
 
     def __init__(self, arm: ArmParameters, feedback: PDPreFeedback) -> None:
         self.arm = arm
@@ -94,15 +97,7 @@ class ClosedLoopArm:
         self._c2 = arm.d2 + self._kd2
         self._grad_v = feedback.potential_gradient
 
-    def velocity(self, x: np.ndarray) -> np.ndarray:
-        """Return ``q̇ = M(q)⁻¹ p``."""
-        return np.linalg.solve(self.arm.inertia(x[:2]), np.asarray(x[2:], dtype=float))
-
-    def momentum(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """Return ``p = M(q) q̇``."""
-        return self.arm.inertia(q) @ np.asarray(qdot, dtype=float)
-
-    def energy(self, x: np.ndarray) -> float:
+    def energy(self, x: Sequence[float]) -> float:
         """Return the stored energy ``E = ½ pᵀM⁻¹p + ½ qᵀK_P q − V(q)`` (``H_cl`` at ū = 0)."""
         q = np.asarray(x[:2], dtype=float)
         p = np.asarray(x[2:], dtype=float)
@@ -116,9 +111,55 @@ class ClosedLoopArm:
         """Return the closed-loop damping ``D + K_D`` acting on ``q̇``."""
         return self.arm.friction + np.diag(self.feedback.kd)
 
+    # -- ClosedLoopModel ---------------------------------------------------------------------
+    def rest_state(self, q0: Sequence[float]) -> list[float]:
+        """Return ``x = (q0, p = 0)``."""
+        return [float(q0[0]), float(q0[1]), 0.0, 0.0]
+
+    def position(self, x: Sequence[float]) -> tuple[float, float]:
+        return x[0], x[1]
+
+    def velocity(self, x: Sequence[float]) -> tuple[float, float]:
+        """Return ``q̇ = M(q)⁻¹ p``."""
+        v1, v2, _, _ = self.derivative_scalar(x[0], x[1], x[2], x[3], 0.0, 0.0)
+        return v1, v2
+
+    def torque(self, x: Sequence[float], ubar: Sequence[float]) -> tuple[float, float]:
+        """Return the applied torque ``u`` at state ``x`` for feed-forward ``ū``."""
+        u = self.feedback.torque(
+            np.asarray(ubar, dtype=float), np.array(self.position(x)), np.array(self.velocity(x))
+        )
+        return float(u[0]), float(u[1])
+
+    def rest_norm(self, x: Sequence[float]) -> float:
+        """Return ``‖(q, q̇)‖₂`` (the home pose of the paper's arm is q = 0)."""
+        q1, q2 = x[0], x[1]
+        v1, v2 = self.velocity(x)
+        return math.sqrt(q1 * q1 + q2 * q2 + v1 * v1 + v2 * v2)
+
+    def step(self, x: list[float], ubar: Sequence[float], h: float, substeps: int) -> list[float]:
+        """Advance ``x`` by ``substeps`` RK4 steps of ``h`` with ``ū`` held."""
+        f = self.derivative_scalar
+        u1, u2 = ubar
+        x1, x2, x3, x4 = x
+        for _ in range(substeps):
+            a1, a2, a3, a4 = f(x1, x2, x3, x4, u1, u2)
+            hh = 0.5 * h
+            b1, b2, b3, b4 = f(x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, u1, u2)
+            c1, c2, c3, c4 = f(x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4, u1, u2)
+            d1, d2, d3, d4 = f(x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, u1, u2)
+            s = h / 6.0
+            x1 += s * (a1 + 2.0 * (b1 + c1) + d1)
+            x2 += s * (a2 + 2.0 * (b2 + c2) + d2)
+            x3 += s * (a3 + 2.0 * (b3 + c3) + d3)
+            x4 += s * (a4 + 2.0 * (b4 + c4) + d4)
+        return [x1, x2, x3, x4]
+
+    # -- the vector field ---------------------------------------------------------------------
     def derivative(self, x: np.ndarray, ubar: np.ndarray) -> np.ndarray:
         """Return ``ẋ`` of the closed loop at state ``x = (q, p)`` and feed-forward ``ū``."""
-        return np.array(self.derivative_scalar(*(float(v) for v in x), float(ubar[0]), float(ubar[1])))
+        q1, q2, p1, p2 = (float(v) for v in x)
+        return np.array(self.derivative_scalar(q1, q2, p1, p2, float(ubar[0]), float(ubar[1])))
 
     def derivative_scalar(
         self, q1: float, q2: float, p1: float, p2: float, u1: float, u2: float

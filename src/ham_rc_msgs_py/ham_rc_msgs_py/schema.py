@@ -1,0 +1,155 @@
+"""The parameter schema of ham_rc: every parameter of every node, in one table.
+
+:data:`SCHEMA` is the one source of truth. The offline twin validates config files against it,
+the ROS nodes declare their parameters from it (descriptions, ranges, read-only flags), and the
+parameter table of ``docs/parameters.md`` is generated from it. Parameters of the experiment
+itself (mode, period, rate, reference, cost weights) are shared (``/**``, every node sees them);
+the others belong to one node. Pure Python: no rclpy here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from ham_rc_msgs_py.names import PROJECT_TOPICS
+
+__all__ = ["BY_NAME", "NODES", "SCHEMA", "SHARED", "Param"]
+
+SHARED = "/**"
+NODES = ("plant", "learner", "supervisor", "recorder")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: name, type, default (None: required), bounds and documentation.
+
+    ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``float[]``, ``str[]``. ``owner``
+    is the node that uses it (``SHARED``: every node). ``read_only`` parameters cannot change
+    while a node runs; ``lower``/``upper`` bound numbers (``lower_open``: strictly greater).
+    """
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+    owner: str = SHARED
+    lower: float | None = None
+    upper: float | None = None
+    lower_open: bool = False
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    read_only: bool = True
+    modes: tuple[str, ...] = ("tracking", "optimal")
+
+
+# A table reads better one parameter to a few lines than one argument to a line.
+# fmt: off
+_P = Param
+SCHEMA: tuple[Param, ...] = (
+    _P("mode", "str", None, "experiment: tracking (§4.1, cost 26) or optimal (§4.2, cost 28)",
+       choices=("tracking", "optimal")),
+    _P("period_s", "float", None, "period L of the task [s]", lower=0.0, lower_open=True),
+    _P("rate_hz", "float", 1000.0, "sample rate of plant, learner and supervisor [Hz]",
+       lower=0.0, lower_open=True),
+    _P("joint_names", "str[]", ["joint1", "joint2"], "names of the two joints in JointState",
+       length=2),
+    _P("reference.theta2_start_fraction", "float", 0.375,
+       "θ2_d bump starts at this fraction of L and ends at 1 minus it", lower=0.0, upper=0.499,
+       modes=("tracking",)),
+    _P("reference.theta2_amplitude", "float", 1.0, "peak of the θ2_d bump at L/2 [rad]",
+       modes=("tracking",)),
+    _P("optimal.k_d", "float", None, "weight k_d of the via-pose term of (28)", lower=0.0,
+       modes=("optimal",)),
+    _P("optimal.k_t", "float", None, "weight k_t of the time-symmetry term of (28)", lower=0.0,
+       modes=("optimal",)),
+    _P("optimal.k_u", "float", None, "weight k_u of the input term of (28)", lower=0.0,
+       modes=("optimal",)),
+    _P("optimal.delta_s", "float", None, "half-width δ of each window of F(t) [s]", lower=0.0,
+       lower_open=True, modes=("optimal",)),
+    _P("optimal.via_times_s", "float[]", None, "times t_i of the desired poses [s]",
+       modes=("optimal",)),
+    _P("optimal.via_poses", "float[]", None,
+       "desired poses (θ1, θ2) at the t_i, flattened: [θ1(t_1), θ2(t_1), θ1(t_2), …] [rad]",
+       modes=("optimal",)),
+    # plant
+    _P("arm.b1", "float", 2.292, "inertia parameter b1 [kg m²]", owner="plant", lower=0.0,
+       lower_open=True),
+    _P("arm.b2", "float", 0.600, "inertia parameter b2 [kg m²]", owner="plant", lower=0.0,
+       lower_open=True),
+    _P("arm.b3", "float", 0.750, "inertia parameter b3 [kg m²]", owner="plant", lower=0.0),
+    _P("arm.d1", "float", 0.2415, "friction d1 [N m s/rad]", owner="plant", lower=0.0),
+    _P("arm.d2", "float", 0.2457, "friction d2 [N m s/rad]", owner="plant", lower=0.0),
+    _P("kp", "float[]", None, "diagonal of the PD stiffness K_P [N m/rad]", owner="plant",
+       length=2, lower=0.0, lower_open=True),
+    _P("kd", "float[]", None, "diagonal of the PD damping K_D [N m s/rad]", owner="plant",
+       length=2, lower=0.0),
+    _P("initial_position", "float[]", [0.0, 0.0], "joint angles at Step 0 [rad]",
+       owner="plant", length=2),
+    _P("substeps", "int", 1, "RK4 steps per sample (input held over all of them)",
+       owner="plant", lower=1),
+    _P("sim_time_consumers", "str[]", ["learner"],
+       "sim time: nodes whose sample acks the plant waits for (flow control)", owner="plant"),
+    _P("max_rest_s", "float", 30.0, "watchdog: longest rest waited for ‖x‖ < b before a fault [s]",
+       owner="plant", lower=0.0, lower_open=True),
+    _P("max_position", "float", 3.0, "watchdog: |θ_j| beyond this aborts the period (ū = 0) [rad]",
+       owner="plant", lower=0.0, lower_open=True),
+    _P("max_velocity", "float", 20.0, "watchdog: |θ̇_j| beyond this aborts the period (ū = 0) "
+       "[rad/s]", owner="plant", lower=0.0, lower_open=True),
+    _P("drop_samples", "float[]", [], "test hook: [first, count, ...] pairs of sample indices the "
+       "plant integrates but does not publish", owner="plant"),
+    _P("realtime_priority", "int", 0, "real time: SCHED_FIFO priority of the sample thread (1–99; "
+       "0 = normal scheduling; needs the privilege, else a warning)", owner="plant", lower=0,
+       upper=99),
+    _P("clock_every", "int", 10, "sim time: publish /clock every this many samples", owner="plant",
+       lower=1),
+    _P("timing_report", "str", "", "real time: write the sample timing statistics (JSON) to this "
+       "file on exit ('' = none)", owner="plant"),
+    _P("input_limit", "float[]", [500.0, 500.0],
+       "saturation |ū_j| ≤ limit_j of the feed-forward torque [N m]", owner="plant", length=2,
+       lower=0.0, lower_open=True),
+    _P("input_policy", "str", "clip", "feed-forward beyond input_limit: clip (saturate) or "
+       "refuse (play ū = 0 for that period)", owner="plant", choices=("clip", "refuse")),
+    _P("checkpoint_path", "str", "", "learner: file its memory is saved to after every update "
+       "and restored from at start ('' = none)", owner="learner"),
+    # supervisor
+    _P("gain", "float", None, "learning gain K of the update law", owner="supervisor",
+       lower=0.0, lower_open=True, read_only=False),
+    _P("gain_decay", "float", 1.0, "K(i) = gain · gain_decay^(i−1); 1 keeps K constant",
+       owner="supervisor", lower=0.0, lower_open=True, upper=1.0, read_only=False),
+    _P("epsilon", "float", 1.0, "perturbation size ε (1 reproduces the paper)",
+       owner="supervisor", lower=0.0, lower_open=True, read_only=False),
+    _P("error_bound", "float", None, "b of eq. (8): rest until ‖(q, q̇)‖ < b [rad, rad/s]",
+       owner="supervisor", lower=0.0, lower_open=True, read_only=False),
+    _P("max_periods", "int", 60, "periods to run in all (base, perturbed and frozen)",
+       owner="supervisor", lower=1, read_only=False),
+    _P("stop_rule", "str", "paper", "paper: freeze on the first cost increase (eq. 10); "
+       "safeguarded: back off K and retry first", owner="supervisor",
+       choices=("paper", "safeguarded"), read_only=False),
+    _P("freeze_replay", "str", "stopped", "input replayed once frozen: stopped = ū(i_stp) as "
+       "in the paper, best = the last accepted one", owner="supervisor",
+       choices=("stopped", "best"), read_only=False),
+    _P("backoff_factor", "float", 0.5, "safeguarded rule: K ← factor · K on a cost increase",
+       owner="supervisor", lower=0.0, lower_open=True, upper=0.999, read_only=False),
+    _P("max_backoffs", "int", 3, "safeguarded rule: consecutive back-offs before freezing",
+       owner="supervisor", lower=0, read_only=False),
+    _P("state_path", "str", "", "file the procedure's state is saved to after every event and "
+       "restored from at start ('' = none)", owner="supervisor"),
+    _P("autostart", "bool", True, "start the experiment as soon as the node is up (else call "
+       "the start service)", owner="supervisor"),
+    # recorder (its own node: no experiment parameters are needed to record)
+    _P("bag_path", "str", "", "directory of the new bag (required; must not exist)",
+       owner="recorder"),
+    _P("storage", "str", "mcap", "storage plugin of the bag", owner="recorder",
+       choices=("mcap", "sqlite3")),
+    _P("topics", "str[]", list(PROJECT_TOPICS), "topics to record (absolute names)",
+       owner="recorder"),
+    _P("config_path", "str", "", "experiment config file; its text goes into the bag's custom "
+       "data", owner="recorder"),
+    _P("flush_period_s", "float", 0.5, "data reaches the file at least this often [s]",
+       owner="recorder", lower=0.0, lower_open=True, upper=10.0),
+    _P("min_free_mb", "float", 16.0, "stop (or refuse to start) below this free space [MiB]",
+       owner="recorder", lower=0.0),
+)
+# fmt: on
+BY_NAME = {p.name: p for p in SCHEMA}
