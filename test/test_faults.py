@@ -20,7 +20,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import pickle
 import re
 import signal
 import subprocess
@@ -40,6 +39,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 
 from conftest import start_process, stop_process_group
+from ham_rc_learner.core.checkpoint import load_checkpoint
 from ham_rc_learner.core.config import config_from_parameters, load_config
 from ham_rc_learner.core.memory import ReversalLearner
 from ham_rc_learner.core.procedure import PeriodResult, RepetitiveProcedure
@@ -379,7 +379,7 @@ BAD_PARAMETERS = [
     ('supervisor', 'period_s', 2.0, 'read-only parameter: period_s'),
     ('supervisor', 'mode', 'optimal', 'read-only parameter: mode'),
     ('supervisor', 'autostart', True, 'read-only parameter: autostart'),
-    ('supervisor', 'state_path', '/tmp/elsewhere.pkl', 'read-only parameter: state_path'),
+    ('supervisor', 'state_path', '/tmp/elsewhere.json', 'read-only parameter: state_path'),
     ('supervisor', 'no_such_parameter', 1.0, 'undeclared'),
     ('plant', 'rate_hz', 500.0, 'read-only parameter: rate_hz'),
     ('plant', 'rate_hz', math.nan, 'read-only parameter: rate_hz'),
@@ -395,7 +395,7 @@ BAD_PARAMETERS = [
     ('learner', 'mode', 'optimal', 'read-only parameter: mode'),
     ('learner', 'mode', 'juggling', 'read-only parameter: mode'),
     ('learner', 'mode', 1, 'read-only parameter: mode'),
-    ('learner', 'checkpoint_path', '/tmp/elsewhere.pkl', 'read-only parameter: checkpoint_path'),
+    ('learner', 'checkpoint_path', '/tmp/elsewhere.json', 'read-only parameter: checkpoint_path'),
     ('learner', 'period_s', -4.0, 'read-only parameter: period_s'),
 ]
 
@@ -765,7 +765,7 @@ LEASE_S = 20.0
 def test_learner_sigkill_restart_from_checkpoint(launch, tmp_path):
     n = 24
     twin = simulate(twin_config(max_periods=n), keep_signals=False)
-    checkpoint = tmp_path / 'learner.pkl'
+    checkpoint = tmp_path / 'learner.json'
     with FaultListener(procs=launch.procs) as ros:
         launch('plant')
         learner = launch('learner', checkpoint_path=checkpoint)
@@ -826,7 +826,7 @@ def test_supervisor_sigkill_restart_from_state_file(launch, tmp_path):
     n = 24
     twin = simulate(twin_config(max_periods=n), keep_signals=False)
     assert twin.frozen_at is not None and twin.frozen_at + 2 < n
-    state_file = tmp_path / 'supervisor.pkl'
+    state_file = tmp_path / 'supervisor.json'
     pending_published: list[int] = []
     with FaultListener(procs=launch.procs) as ros:
         launch('plant')
@@ -843,8 +843,9 @@ def test_supervisor_sigkill_restart_from_state_file(launch, tmp_path):
             launch.kill(supervisor)
             # Reports still pending in the file are published after the restart: none of them
             # may have been published before the kill (it would then be published twice).
-            with state_file.open('rb') as fh:
-                pending = [r.period for r in pickle.load(fh)['procedure'].pop_reports()]
+            saved = load_checkpoint(state_file, 'supervisor')
+            procedure = RepetitiveProcedure.from_state_dict(saved.state['procedure'])
+            pending = [r.period for r in procedure.pop_reports()]
             pending_published += [r for r in pending if r <= status['last_report']['period']]
             assert status['state'] == state and status['period'] < n - 1, status
             with ros.lock:

@@ -32,23 +32,43 @@ SRC = REPO / 'src'
 VENV_BIN = Path(sys.executable).parent  # colcon comes from the test venv
 VERSION = '0.1.0'
 
-# What each package declares: exec_depend keys and console scripts.
+# The console scripts of each package.
 PACKAGES = {
-    'ham_rc_msgs_py': dict(
-        exec_depends={'rclpy', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs',
-                      'builtin_interfaces', 'rosgraph_msgs', 'rcl_interfaces',
-                      'python3-numpy'},
-        executables=set()),
-    'ham_rc_plant': dict(
-        exec_depends={'rclpy', 'ham_rc_msgs_py', 'sensor_msgs', 'std_msgs',
-                      'rosgraph_msgs', 'python3-numpy'},
-        executables={'plant'}),
-    'ham_rc_learner': dict(
-        exec_depends={'rclpy', 'ham_rc_msgs_py', 'ham_rc_plant', 'std_msgs',
-                      'std_srvs', 'diagnostic_msgs', 'rcl_interfaces',
-                      'python3-numpy', 'python3-scipy', 'python3-yaml'},
-        executables={'learner', 'supervisor', 'recorder', 'ham-rc'}),
+    'ham_rc_msgs_py': dict(executables=set()),
+    'ham_rc_plant': dict(executables={'plant'}),
+    'ham_rc_learner': dict(executables={'learner', 'supervisor', 'recorder', 'ham-rc'}),
 }
+
+#: The rosdep key of each third-party module the code may import (import name -> key). The
+#: dependencies a package.xml must declare are derived from the package's imports through it.
+ROSDEP_KEYS = {
+    'numpy': 'python3-numpy',
+    'scipy': 'python3-scipy',
+    'yaml': 'python3-yaml',
+    'matplotlib': 'python3-matplotlib',
+    'pinocchio': 'pinocchio',
+    'example_robot_data': 'example-robot-data',
+    **{m: m for m in ('rclpy', 'builtin_interfaces', 'diagnostic_msgs', 'lifecycle_msgs',
+                      'rcl_interfaces', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'std_srvs',
+                      'ament_index_python', 'ham_rc_msgs', 'ham_rc_msgs_py', 'ham_rc_plant')},
+}
+#: Modules with no rosdep key, installed from PyPI (requirements.lock): package.xml says so in
+#: a comment naming the module and "no rosdep key".
+NO_ROSDEP_KEY = {'rosbags', 'mcap', 'dask', 'distributed'}
+#: Optional imports, each guarded by ``except ImportError`` where it is used.
+OPTIONAL = {'compression', 'backports', 'lz4'}
+
+
+def package_imports(pkg):
+    """Top-level names of the non-stdlib modules the package's code imports (not setup.py)."""
+    found = set()
+    for path in (SRC / pkg / pkg).rglob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                found |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                found.add(node.module.split('.')[0])
+    return found - set(sys.stdlib_module_names) - {pkg}
 
 
 # --------------------------------------------------------------------------
@@ -162,7 +182,16 @@ def test_package_xml_and_setup_agree(pkg):
     assert maintainer.text == 'ham_rc developers'
     assert maintainer.get('email') == 'dev@ham-rc.invalid'
     assert root.findtext('export/build_type') == 'ament_python'
-    assert {e.text for e in root.findall('exec_depend')} == PACKAGES[pkg]['exec_depends']
+    declared = {e.text for e in root.findall('exec_depend')} | {e.text for e in root.findall('depend')}
+    imports = package_imports(pkg)
+    unknown = imports - set(ROSDEP_KEYS) - NO_ROSDEP_KEY - OPTIONAL
+    assert not unknown, f'{pkg} imports {unknown}: add them to ROSDEP_KEYS or NO_ROSDEP_KEY'
+    assert declared == {ROSDEP_KEYS[m] for m in imports & set(ROSDEP_KEYS)}
+    comments = ' '.join(c.text or '' for c in ET.parse(
+        SRC / pkg / 'package.xml', ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    ).getroot().iter(ET.Comment))
+    for module in imports & NO_ROSDEP_KEY:
+        assert f'{module} (' in comments and 'no rosdep key' in comments, (pkg, module)
     assert {e.text for e in root.findall('test_depend')} == {'python3-pytest'}
 
     kwargs = _setup_kwargs(pkg)

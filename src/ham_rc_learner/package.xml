@@ -9,13 +9,14 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ham_rc_msgs_py</exec_depend>
   <exec_depend>ham_rc_plant</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+  <!-- rosbags (bag reading and writing): no rosdep key; installed from PyPI, pinned in requirements.lock -->
 
   <test_depend>python3-pytest</test_depend>
 

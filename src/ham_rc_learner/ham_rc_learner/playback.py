@@ -1,22 +1,8 @@
-"""``ham-rc play BAG``: republish the messages of a bag, like ``ros2 bag play``.
+"""Republishing the messages of a bag, like ``ros2 bag play`` (``ham-rc play``, see its --help).
 
-Each message goes out as the CDR bytes stored in the bag (never re-serialized) on its topic with
-its type, in bag order (bag timestamp, then the order of recording), with the bag's spacing
-divided by ``--rate``. Publishers are reliable: the project topics keep their own QoS (so the
-transient-local ones still reach late subscribers) with a deep history (10 000), other topics
-follow the QoS their publishers offered when recorded.
-
-* ``--topics T ...`` plays only these topics (each must be in the bag).
-* ``--start-offset S`` / ``--duration D``: only the bag time [start + S, start + S + D).
-* ``--clock`` publishes ``/clock`` (rosgraph_msgs/Clock) with the bag time of each message that
-  advances it, before the message; the bag's own ``/clock`` is then not replayed.
-* ``--loop`` starts over at the end until Ctrl-C.
-* Before the first message the player waits: with ``--wait-for-subscribers N`` until each
-  played topic has at least N matched subscriptions (an error after ``--wait-timeout`` s);
-  otherwise a fixed ``--delay`` (default 1 s) for discovery. At the end it waits (up to 5 s)
-  until reliable subscribers have acknowledged everything.
-
-Exit status: 0 when played; 1 if the subscribers did not show up; bag problems raise BagError.
+Each message goes out as the CDR bytes stored in the bag (never re-serialized), in bag order,
+with the bag's spacing divided by the rate. Project topics keep their own QoS (transient-local
+ones still reach late subscribers) with a deep history; others follow their recorded QoS.
 """
 
 from __future__ import annotations

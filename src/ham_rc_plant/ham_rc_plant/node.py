@@ -1,18 +1,10 @@
 """The plant-simulator node: the arm with PD pre-feedback, one JointState per sample.
 
-Subscribes ``/ham_rc/feedforward`` (the ū of coming periods) and publishes ``/joint_states``
-(position q, velocity q̇, effort = applied torque u) stamped exactly ``epoch + n / rate``,
-and ``/ham_rc/plant_events`` (period started, rest ended, input rejected). Two clock modes:
-
-* real time (``use_sim_time`` false): a thread produces sample n at the monotonic deadline
-  ``start + n / rate`` (see :class:`~ham_rc_plant.realtime.DeadlineClock`); late samples are
-  produced late, never dropped;
-* sim time (``use_sim_time`` true): the node is the clock. It publishes ``/clock`` and runs as
-  fast as its consumers acknowledge samples (``sim_time_consumers`` on ``/ham_rc/ack/<name>``),
-  and at the end of a rest it waits for the next period's command, so that the experiment is
-  the offline twin's, sample for sample.
-
-All logic is in :class:`~ham_rc_plant.player.PeriodPlayer`; this is the ROS adapter.
+It plays the feed-forward it is given through :class:`~ham_rc_plant.player.PeriodPlayer` (all
+the logic; this is the ROS adapter). Real time: a thread produces sample n at the monotonic
+deadline ``start + n / rate`` (late samples are late, never dropped). Sim time: the node is
+the clock; it runs as fast as its consumers acknowledge samples and, at the end of a rest, waits
+for the next period's input, so the run is the offline twin's, sample for sample.
 """
 
 from __future__ import annotations

@@ -1,19 +1,10 @@
 """Playing feed-forward periods on the sampled plant, sample by sample (Step i(a) of §3.1).
 
-:class:`PeriodPlayer` is the plant node's logic without ROS: it keeps the commands offered for
-coming periods, starts the next one at the first sample after the rest condition ‖x‖ < b
-(eq. 8) holds, plays its ū sample by sample, applies ū ≡ 0 outside periods, and queues the
-events the node publishes (``period_started``, ``rest_ended``, ``input_rejected``,
-``watchdog``).
-
-Watchdog: if a joint angle or velocity leaves ``±max_position`` / ``±max_velocity`` during a
-period, the period is aborted at once (ū ≡ 0 from that sample, the PD pre-feedback holds the
-arm), every queued command is dropped, and commands for periods up to the highest one seen are
-refused from then on; a rest longer than ``max_rest_samples`` is reported once.
-
-Sample ``n`` is the state at ``n / rate`` with ``ū_n`` held over ``[n, n + 1)``; a period that
-starts at sample ``s`` plays ``ū_0 … ū_{N−1}`` at samples ``s … s + N − 1`` and ends at
-``s + N``, where the rest begins and the check ‖x‖ < b is first made.
+:class:`PeriodPlayer` keeps the commands offered for coming periods, starts the next one at the
+first sample where the rest condition ‖x‖ < b (eq. 8) holds, plays its ū (ū ≡ 0 outside
+periods), saturates or refuses ū beyond ``input_limit``, and queues the events the node
+publishes. Its watchdog aborts a period whose |θ| or |θ̇| leaves the limits (ū ≡ 0, queue
+dropped, later plans refused) and reports a rest longer than ``max_rest_samples``.
 """
 
 from __future__ import annotations

@@ -24,6 +24,7 @@ from ham_rc_msgs_py.params import (
     SCHEMA,
     ConfigError,
     merge_sections,
+    params_for,
     read_parameter_file,
     rest_samples,
     samples_per_period,
@@ -38,6 +39,7 @@ __all__ = [
     "ExperimentConfig",
     "config_from_parameters",
     "load_config",
+    "node_parameters",
 ]
 
 
@@ -46,6 +48,14 @@ def config_from_parameters(
 ) -> ExperimentConfig:
     """Validate a flat ``{name: value}`` dict against the whole schema and build the config."""
     return ExperimentConfig(validate_parameters(values), source)
+
+
+def node_parameters(path: str | Path, node: str) -> dict[str, Any]:
+    """The validated parameter values that ``node`` gets from the config file at ``path``."""
+    params = params_for(node)
+    names = {p.name for p in params}
+    values = {k: v for k, v in merge_sections(read_parameter_file(path)).items() if k in names}
+    return validate_parameters(values, params)
 
 
 def load_config(path: str | Path) -> ExperimentConfig:

@@ -7,15 +7,12 @@ still name, and applies the reversal-based law of :mod:`ham_rc_learner.core.laws
 
 from __future__ import annotations
 
-import os
-import pickle
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ham_rc_learner.core.laws import ReversalCost, perturbed_input, updated_input
-from ham_rc_learner.core.procedure import Action, PeriodPlan
+from ham_rc_learner.core.plans import Action, PeriodPlan
 from ham_rc_msgs_py.errors import HamRcError
 
 __all__ = ["LearnerError", "ReversalLearner"]
@@ -92,25 +89,33 @@ class ReversalLearner:
         self.outputs[period] = y
         return self.cost.value(y, self._input(period))
 
-    def save(self, path: str | Path, **extra: object) -> None:
-        """Write the learner's memory to ``path`` atomically (temp file, fsync, rename)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        state = {"inputs": self.inputs, "outputs": self.outputs, "plan": self._plan, **extra}
-        with tmp.open("wb") as fh:
-            pickle.dump(state, fh, protocol=pickle.HIGHEST_PROTOCOL)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+    def state_dict(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The memory as plain values and arrays (``u_<p>``, ``y_<p>``), for a checkpoint."""
+        state = {
+            "inputs": sorted(self.inputs),
+            "outputs": sorted(self.outputs),
+            "plan": None if self._plan is None else self._plan.to_dict(),
+        }
+        arrays = {f"u_{p}": u for p, u in self.inputs.items()}
+        arrays.update({f"y_{p}": y for p, y in self.outputs.items()})
+        return state, arrays
 
-    def restore(self, path: str | Path) -> dict[str, Any]:
-        """Load the memory written by :meth:`save`; return the extra fields saved with it."""
-        with Path(path).open("rb") as fh:
-            state = pickle.load(fh)
-        self.inputs = state.pop("inputs")
-        self.outputs = state.pop("outputs")
-        self._plan = state.pop("plan")
-        return state
+    def load_state_dict(self, state: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+        """Restore what :meth:`state_dict` gave (LearnerError if it does not fit this run)."""
+        shape = (self.n_samples, self.initial_input.shape[1])
+        try:
+            inputs = {int(p): np.array(arrays[f"u_{p}"], dtype=float) for p in state["inputs"]}
+            outputs = {int(p): np.array(arrays[f"y_{p}"], dtype=float) for p in state["outputs"]}
+            plan = None if state["plan"] is None else PeriodPlan.from_dict(state["plan"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise LearnerError(f"learner memory is damaged ({type(exc).__name__}: {exc})") from None
+        for p, a in (*inputs.items(), *outputs.items()):
+            if a.shape != shape or not np.all(np.isfinite(a)):
+                raise LearnerError(
+                    f"period {p}: stored signal has shape {a.shape}, not {shape}, "
+                    "or non-finite values"
+                )
+        self.inputs, self.outputs, self._plan = inputs, outputs, plan
 
     def _input(self, period: int | None) -> np.ndarray:
         if period is None or period not in self.inputs:

@@ -29,10 +29,19 @@ What is replayed after a freeze is ``freeze_replay``: ``stopped`` is the paper's
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from enum import Enum
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
+from ham_rc_learner.core.plans import (
+    Action,
+    FreezeReplay,
+    PeriodPlan,
+    PeriodReport,
+    PeriodResult,
+    Phase,
+    ProcedureSettings,
+    StopRule,
+)
 from ham_rc_msgs_py.errors import HamRcError
 
 __all__ = [
@@ -51,111 +60,6 @@ __all__ = [
 
 class ProcedureError(HamRcError):
     """An event arrived that the procedure cannot accept in its current state."""
-
-
-class Phase(str, Enum):
-    """What a period is for."""
-
-    BASE = "base"
-    PERTURBED = "perturbed"
-    FROZEN = "frozen"
-
-
-class Action(str, Enum):
-    """How a period's input is formed from earlier periods (see ReversalLearner.input_for)."""
-
-    INITIAL = "initial"  # ū = ū_init (Step 0 and after a reset)
-    PERTURB = "perturb"  # ū = ū[base] + ε R ∂Γ/∂y(y[base])
-    UPDATE = "update"  # ū = ū[base](1 − k_u K) − (K/ε) R(y[perturbed] − y[base])
-    REPLAY = "replay"  # ū = ū[base]
-
-
-class StopRule(str, Enum):
-    """What happens when a base period does not lower the cost."""
-
-    PAPER = "paper"
-    SAFEGUARDED = "safeguarded"
-
-
-class FreezeReplay(str, Enum):
-    """Which input is replayed once learning is frozen."""
-
-    STOPPED = "stopped"
-    BEST = "best"
-
-
-@dataclass(frozen=True)
-class ProcedureSettings:
-    """Parameters of the procedure; all are checked on construction.
-
-    ``gain_decay`` schedules the gain: ``K(i) = gain · gain_decay**(i − 1)`` for the i-th
-    update (1.0 keeps K constant, as in the paper).
-    """
-
-    gain: float
-    error_bound: float
-    epsilon: float = 1.0
-    max_periods: int = 60
-    gain_decay: float = 1.0
-    stop_rule: StopRule = StopRule.PAPER
-    freeze_replay: FreezeReplay = FreezeReplay.STOPPED
-    backoff_factor: float = 0.5
-    max_backoffs: int = 3
-
-    def __post_init__(self) -> None:
-        for name in ("gain", "error_bound", "epsilon"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
-        if not (math.isfinite(self.gain_decay) and 0 < self.gain_decay <= 1):
-            raise ValueError(f"gain_decay: must lie in (0, 1], got {self.gain_decay!r}")
-        if not (math.isfinite(self.backoff_factor) and 0 < self.backoff_factor < 1):
-            raise ValueError(f"backoff_factor: must lie in (0, 1), got {self.backoff_factor!r}")
-        if not (isinstance(self.max_periods, int) and self.max_periods >= 1):
-            raise ValueError(f"max_periods: must be a whole number >= 1, got {self.max_periods!r}")
-        if not (isinstance(self.max_backoffs, int) and self.max_backoffs >= 0):
-            raise ValueError(
-                f"max_backoffs: must be a whole number >= 0, got {self.max_backoffs!r}"
-            )
-        object.__setattr__(self, "stop_rule", StopRule(self.stop_rule))
-        object.__setattr__(self, "freeze_replay", FreezeReplay(self.freeze_replay))
-
-
-@dataclass(frozen=True)
-class PeriodPlan:
-    """What period ``period`` applies; ``error_bound`` is the b of the rest that follows it."""
-
-    period: int
-    phase: Phase
-    action: Action
-    base: int | None
-    perturbed: int | None
-    gain: float
-    epsilon: float
-    error_bound: float
-
-
-@dataclass(frozen=True)
-class PeriodResult:
-    """The learner's verdict on a finished period (cost None when it was incomplete)."""
-
-    period: int
-    cost: float | None
-    complete: bool = True
-
-
-@dataclass(frozen=True)
-class PeriodReport:
-    """One row of ``periods.csv``: period, phase, cost, Δt (eq. 9) and t0.
-
-    ``cost`` is None for a period whose buffer was incomplete (it was not learned from).
-    """
-
-    period: int
-    phase: Phase
-    cost: float | None
-    excess_time_s: float
-    t0_s: float
 
 
 @dataclass
@@ -187,6 +91,63 @@ class RepetitiveProcedure:
         self._rests: dict[int, tuple[float, float]] = {}
         self._reports: list[PeriodReport] = []
         self.history: list[PeriodReport] = []
+
+    # -- saving and restoring (plain values: JSON checkpoints) --------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the procedure knows, as plain values (see :meth:`from_state_dict`)."""
+        s = self.settings
+        acc = self._accepted
+        return {
+            "settings": {
+                **asdict(s),
+                "stop_rule": s.stop_rule.value,
+                "freeze_replay": s.freeze_replay.value,
+            },
+            "current": None if self.current is None else self.current.to_dict(),
+            "finished": self.finished,
+            "stopped": self.stopped,
+            "frozen_at": self.frozen_at,
+            "fault": self.fault,
+            "awaiting_result": self._awaiting_result,
+            "requests": list(self._requests),
+            "costs": [[p, c] for p, c in self._costs.items()],
+            "phases": [[p, ph.value] for p, ph in self._phases.items()],
+            "rests": [[p, t0, dt] for p, (t0, dt) in self._rests.items()],
+            "pending_reports": [r.to_list() for r in self._reports],
+            "history": [r.to_list() for r in self.history],
+            "accepted": None if acc is None else [acc.period, acc.cost, acc.perturbed],
+            "updates": self._updates,
+            "gain_scale": self._gain_scale,
+            "backoffs": self._backoffs,
+            "last_cost": None if math.isnan(self._last_cost) else self._last_cost,
+            "next": None
+            if self._next is None
+            else [self._next[0].value, self._next[1].value, self._next[2], self._next[3]],
+        }
+
+    @classmethod
+    def from_state_dict(cls, d: dict[str, Any]) -> RepetitiveProcedure:
+        """The procedure of :meth:`state_dict` (ValueError, KeyError, TypeError if malformed)."""
+        settings = dict(d["settings"])
+        proc = cls(ProcedureSettings(**settings))
+        proc.current = None if d["current"] is None else PeriodPlan.from_dict(d["current"])
+        proc.finished, proc.stopped = bool(d["finished"]), bool(d["stopped"])
+        proc.frozen_at, proc.fault = d["frozen_at"], d["fault"]
+        proc._awaiting_result = bool(d["awaiting_result"])
+        proc._requests = [str(r) for r in d["requests"]]
+        proc._costs = {int(p): None if c is None else float(c) for p, c in d["costs"]}
+        proc._phases = {int(p): Phase(ph) for p, ph in d["phases"]}
+        proc._rests = {int(p): (float(t0), float(dt)) for p, t0, dt in d["rests"]}
+        proc._reports = [PeriodReport.from_list(r) for r in d["pending_reports"]]
+        proc.history = [PeriodReport.from_list(r) for r in d["history"]]
+        acc = d["accepted"]
+        proc._accepted = None if acc is None else _Accepted(int(acc[0]), float(acc[1]), acc[2])
+        proc._updates, proc._backoffs = int(d["updates"]), int(d["backoffs"])
+        proc._gain_scale = float(d["gain_scale"])
+        proc._last_cost = math.nan if d["last_cost"] is None else float(d["last_cost"])
+        nxt = d["next"]
+        proc._next = None if nxt is None else (Phase(nxt[0]), Action(nxt[1]), nxt[2], nxt[3])
+        return proc
 
     # -- tuning ----------------------------------------------------------------------------
     def update_settings(self, **changes: Any) -> None:

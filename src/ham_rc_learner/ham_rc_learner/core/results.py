@@ -8,6 +8,7 @@ with ``repr`` so they survive a round trip exactly; ``summary.json`` holds ``ini
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from collections.abc import Iterable, Sequence
@@ -16,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ham_rc_learner.core.procedure import PeriodReport, Phase
+from ham_rc_learner.core.plans import PeriodReport, Phase
+from ham_rc_msgs_py.atomic import atomic_write, atomic_write_text
 
 __all__ = [
     "PERIODS_HEADER",
@@ -31,13 +33,14 @@ PERIODS_HEADER = ("period", "phase", "cost", "excess_time_s", "t0_s")
 
 
 def write_periods_csv(path: Path, reports: Iterable[PeriodReport]) -> None:
-    """Write one row per period report, in order."""
-    with Path(path).open("w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(PERIODS_HEADER)
-        for r in reports:
-            cost = "" if r.cost is None else repr(r.cost)
-            writer.writerow([r.period, r.phase.value, cost, repr(r.excess_time_s), repr(r.t0_s)])
+    """Write one row per period report, in order (atomically: a crash leaves a whole file)."""
+    text = io.StringIO()
+    writer = csv.writer(text)
+    writer.writerow(PERIODS_HEADER)
+    for r in reports:
+        cost = "" if r.cost is None else repr(r.cost)
+        writer.writerow([r.period, r.phase.value, cost, repr(r.excess_time_s), repr(r.t0_s)])
+    atomic_write_text(path, text.getvalue())
 
 
 def read_periods_csv(path: Path) -> list[PeriodReport]:
@@ -86,7 +89,7 @@ def _finite_or_none(value: Any) -> Any:
 
 
 def write_summary(path: Path, summary: dict[str, Any]) -> None:
-    Path(path).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(path, json.dumps(summary, indent=2, sort_keys=True) + "\n")
 
 
 def write_trajectories(
@@ -100,5 +103,7 @@ def write_trajectories(
     arrays = {"times": times, "reference": reference}
     arrays.update({f"y_{p}": y for p, y in outputs.items()})
     arrays.update({f"u_{p}": u for p, u in inputs.items()})
+    buffer = io.BytesIO()
     save: Any = np.savez_compressed  # its stubs take **arrays for allow_pickle
-    save(path, **arrays)
+    save(buffer, **arrays)
+    atomic_write(path, buffer.getvalue())

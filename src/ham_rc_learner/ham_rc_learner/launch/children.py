@@ -25,7 +25,9 @@ __all__ = [
     "NODE_MODULES",
     "Child",
     "check_record_path",
+    "check_resume",
     "checkpoint_args",
+    "checkpoint_files",
     "child_failure",
     "environment",
     "parse_nodes",
@@ -76,12 +78,36 @@ def checkpoint_args(options: RunOptions) -> list[str]:
     if ckpt.exists() and not options.resume:
         ckpt.rename(ckpt.with_name(f"checkpoints.{time.strftime('%Y%m%d-%H%M%S')}"))
     ckpt.mkdir(parents=True, exist_ok=True)
+    files = checkpoint_files(options)
     return [
         "-p",
-        f"learner:checkpoint_path:={ckpt / 'learner.pkl'}",
+        f"learner:checkpoint_path:={files['learner']}",
         "-p",
-        f"supervisor:state_path:={ckpt / 'supervisor.pkl'}",
+        f"supervisor:state_path:={files['supervisor']}",
     ]
+
+
+def checkpoint_files(options: RunOptions) -> dict[str, Path]:
+    """The checkpoint file of each node that keeps one: ``OUT/checkpoints/<node>.json``."""
+    ckpt = options.out / "checkpoints"
+    return {"learner": ckpt / "learner.json", "supervisor": ckpt / "supervisor.json"}
+
+
+def check_resume(options: RunOptions) -> None:
+    """CheckpointError, before anything starts, if a checkpoint to resume from does not fit.
+
+    Each node's checkpoint must be readable and made with the same parameter values as the
+    config file gives that node now (the nodes check again, with their command-line overrides).
+    """
+    from ham_rc_learner.core.checkpoint import Checkpoint, restore_checkpoint, startup_config
+    from ham_rc_learner.core.config import node_parameters
+
+    if not options.resume:
+        return
+    for node, path in checkpoint_files(options).items():
+        if node in options.nodes and path.exists():
+            current = Checkpoint(node, startup_config(node_parameters(options.config, node)), {})
+            restore_checkpoint(path, current)
 
 
 def start_child(options: RunOptions, env: dict[str, str], name: str, node_args: list[str]) -> Child:

@@ -1,17 +1,9 @@
 """``ham-rc run``: the distributed experiment, each node a separate process.
 
-Starts the selected nodes (plant, learner, supervisor) as child processes, each loading the
-config with ``--ros-args --params-file``, listens to the supervisor's period reports over ROS,
-prints progress, and writes ``periods.csv`` and ``summary.json`` from those reports (not
-recomputed here). Children are stopped on completion, on Ctrl-C / SIGTERM, and as soon as one
-of them dies; the exit status says which of these happened.
-
-With ``record`` (``--record BAG``) a fourth child, the recorder, writes a bag of the run (see
-:mod:`ham_rc_learner.nodes.recorder`). It is started first, and the others only once its
-subscriptions are visible on the ROS graph, so it misses nothing of period 1; in sim time the
-plant waits for its acks too (``plant:sim_time_consumers:=[learner,recorder]``; a plant run
-elsewhere with ``--nodes`` must be given that parameter by hand). It is stopped last, after the
-others have exited, so that it records everything they published.
+Starts the nodes as children (the recorder first, when recording, and last to stop), follows
+the supervisor's reports over ROS, prints progress, and writes ``periods.csv`` and
+``summary.json`` from those reports. Children are stopped on completion, on Ctrl-C / SIGTERM
+and as soon as one of them dies; the error raised says which of these happened.
 """
 
 from __future__ import annotations
@@ -27,6 +19,7 @@ from ham_rc_learner.core.results import summarize, write_periods_csv, write_summ
 from ham_rc_learner.launch.children import (
     Child,
     check_record_path,
+    check_resume,
     child_failure,
     environment,
     recorder_args,
@@ -53,6 +46,7 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport, int],
     created there (it exists, or its directory is missing or not writable).
     """
     check_record_path(options)
+    check_resume(options)
     options.out.mkdir(parents=True, exist_ok=True)
     env = environment()
     os.environ.update(

@@ -20,6 +20,12 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt64
 
 from ham_rc_learner.core.buffer import PeriodBuffer, PeriodOutcome
+from ham_rc_learner.core.checkpoint import (
+    Checkpoint,
+    restore_checkpoint,
+    save_checkpoint,
+    startup_config,
+)
 from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.memory import LearnerError, ReversalLearner
 from ham_rc_learner.core.procedure import Action, PeriodPlan, Phase
@@ -32,6 +38,7 @@ from ham_rc_msgs_py.conversions import (
     record_to_msg,
     sample_index,
 )
+from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
@@ -71,15 +78,14 @@ class LearnerNode(Node):
         self._early: list[tuple[int, tuple[float, float]]] = []
         self._done_plans: set[int] = set()
         self.checkpoint = values["checkpoint_path"]
+        self._ckpt = Checkpoint(names.LEARNER_NODE, startup_config(values), {})
         if self.checkpoint and Path(self.checkpoint).exists():
             try:
-                extra = self.learner.restore(self.checkpoint)
-            except Exception as exc:  # noqa: BLE001 - any unreadable file: refuse, keep it
-                raise ConfigError(
-                    f"checkpoint_path: cannot restore {self.checkpoint} ({exc!r}); "
-                    "move it away to start afresh"
-                ) from None
-            self._done_plans = set(extra.get("done_plans", ()))
+                saved = restore_checkpoint(self.checkpoint, self._ckpt)
+                self.learner.load_state_dict(saved.state["memory"], saved.arrays)
+                self._done_plans = {int(p) for p in saved.state["done_plans"]}
+            except (HamRcError, KeyError, TypeError, ValueError) as exc:
+                raise ConfigError(f"checkpoint_path: {exc}; move it away to start afresh") from None
             self.get_logger().info(
                 f"resumed from {self.checkpoint}: periods {sorted(self.learner.inputs)} in memory, "
                 f"last plan {max(self._done_plans, default=None)}"
@@ -190,7 +196,10 @@ class LearnerNode(Node):
 
     def _save(self) -> None:
         if self.checkpoint:
-            self.learner.save(self.checkpoint, done_plans=sorted(self._done_plans)[-64:])
+            memory, arrays = self.learner.state_dict()
+            self._ckpt.state = {"memory": memory, "done_plans": sorted(self._done_plans)[-64:]}
+            self._ckpt.arrays = arrays
+            save_checkpoint(self.checkpoint, self._ckpt)
 
 
 def main(args: list[str] | None = None) -> int:

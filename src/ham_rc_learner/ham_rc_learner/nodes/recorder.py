@@ -1,23 +1,11 @@
-"""The recorder node: writes the project topics into a rosbag2 bag, as received.
+"""The recorder node: writes the project topics into a rosbag2 bag, as received (raw CDR).
 
-Subscribes every topic of ``topics`` (default :data:`ham_rc_msgs_py.names.PROJECT_TOPICS`) as a
-raw subscription and writes each message's CDR bytes unchanged, stamped with the receive time on
-the node clock (sim time in a sim-time run), with the layout of :mod:`ham_rc_msgs_py.bag`.
-
-* **Flow control.** In sim time the recorder is a consumer of the plant like the learner: it
-  acknowledges samples on ``/ham_rc/ack/recorder`` (every 50 samples and every 0.1 s, the next
-  sample index expected), so the plant must list it, ``sim_time_consumers:=[learner,recorder]``.
-* **Crash tolerance.** Ctrl-C / SIGTERM close the bag completely (summary, metadata.yaml).
-  Data reaches the file at least every ``flush_period_s`` (0.5 s): a SIGKILL loses at most that
-  (and the record cut short), and ``ham-rc bag repair BAG`` rebuilds a complete bag.
-* **Errors.** A bad parameter exits with status 2; a bag that exists, cannot be created, or a
-  file system with less than ``min_free_mb`` free exits with status 1 and one line on stderr.
-  If the free space falls below ``min_free_mb`` (or a write fails) while recording, the
-  recorder closes the bag with what it holds and exits with status 1.
-
-Parameters: ``bag_path`` (required), ``storage`` (``mcap`` | ``sqlite3``), ``topics``,
-``config_path`` (its text goes into the bag's custom data), ``flush_period_s``, ``min_free_mb``
-and ``rate_hz`` (from the experiment config, to turn sample stamps into sample indices).
+Each message is stamped with its receive time on the node clock (sim time in a sim-time run),
+in the layout of :mod:`ham_rc_msgs_py.bag`. In sim time it acknowledges samples like the
+learner (``/ham_rc/ack/recorder``), so the plant must list it in ``sim_time_consumers``. Its
+crash tolerance (flush every ``flush_period_s``, repair) is explained in docs/recording.md.
+Exit status: 2 on a bad parameter; 1 if the bag cannot be written (then closed with what it
+holds); 0 after Ctrl-C / SIGTERM.
 """
 
 from __future__ import annotations

@@ -1,22 +1,14 @@
 """The supervisor node: the Step 0 / i(a) / i(b) procedure of §3.1, tuned through ROS.
 
-Runs the core's :class:`~ham_rc_learner.core.procedure.RepetitiveProcedure`. It sends each period's
-plan to the learner (``/ham_rc/plan``), takes the learner's cost (``/ham_rc/period_result``)
-and the plant's rest events (``/ham_rc/plant_events``: when ‖x‖ < b held again, hence Δt),
-and publishes one report per period (``/ham_rc/period_report``) and its state (latched
-``/ham_rc/supervisor_state``).
-
-Parameters come from the schema (``ham_rc_msgs_py.params``); tunable ones (gain, b, ε, stop
-rule, …) are validated by a set-parameters callback and apply from the next period on.
-Services (std_srvs): ``~/start``, ``~/stop``, ``~/reset`` (Trigger), ``~/freeze`` (SetBool),
-``~/status`` (Trigger, JSON in the message).
+It runs the core's :class:`~ham_rc_learner.core.procedure.RepetitiveProcedure` on the learner's
+results and the plant's rest events, sends the plans, and publishes one report per period and
+its state. Tunable parameters apply from the next period on; services start, stop, reset,
+freeze and report status (docs/interfaces.md).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import pickle
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -28,6 +20,12 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import SetBool, Trigger
 
+from ham_rc_learner.core.checkpoint import (
+    Checkpoint,
+    restore_checkpoint,
+    save_checkpoint,
+    startup_config,
+)
 from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.procedure import (
     PeriodPlan,
@@ -38,6 +36,7 @@ from ham_rc_learner.core.procedure import (
 )
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
+from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, validate_value
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import run_node
@@ -71,7 +70,7 @@ class SupervisorNode(Node):
         self.state_path = values["state_path"]
         self.state = "idle"
         self.detail = ""
-        restored = self._restore()
+        restored = self._restore(values)
         self.add_on_set_parameters_callback(schema_validator(params, self._check_settings))
         self.add_post_set_parameters_callback(self._apply_settings)
 
@@ -238,33 +237,25 @@ class SupervisorNode(Node):
     def _save(self) -> None:
         if not self.state_path:
             return
-        path = Path(self.state_path)
-        tmp = path.with_name(path.name + ".tmp")
-        with tmp.open("wb") as fh:
-            pickle.dump(
-                {"procedure": self.procedure, "state": self.state, "detail": self.detail},
-                fh,
-                protocol=pickle.HIGHEST_PROTOCOL,
-            )
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        self._ckpt.state = {
+            "procedure": self.procedure.state_dict(),
+            "state": self.state,
+            "detail": self.detail,
+        }
+        save_checkpoint(self.state_path, self._ckpt)
 
-    def _restore(self) -> bool:
+    def _restore(self, values: dict[str, Any]) -> bool:
+        self._ckpt = Checkpoint(names.SUPERVISOR_NODE, startup_config(values), {})
         if not (self.state_path and Path(self.state_path).exists()):
             return False
         try:
-            with Path(self.state_path).open("rb") as fh:
-                saved = pickle.load(fh)
-            procedure = saved["procedure"]
-        except Exception as exc:  # noqa: BLE001 - any unreadable file: refuse, keep it
-            raise ConfigError(
-                f"state_path: cannot restore {self.state_path} ({exc!r}); "
-                "move it away to start afresh"
-            ) from None
-        procedure.update_settings()  # the file's settings, re-validated
+            saved = restore_checkpoint(self.state_path, self._ckpt)
+            procedure = RepetitiveProcedure.from_state_dict(saved.state["procedure"])
+            state, detail = str(saved.state["state"]), str(saved.state["detail"])
+        except (HamRcError, KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"state_path: {exc}; move it away to start afresh") from None
         self.procedure = procedure
-        self.state, self.detail = saved["state"], saved["detail"]
+        self.state, self.detail = state, detail
         current = procedure.current.period if procedure.current else 0
         self.get_logger().info(f"resumed from {self.state_path} at period {current} ({self.state})")
         return True

@@ -5,45 +5,25 @@ types, custom data keys), :class:`BagWriter`, :func:`open_bag` / :func:`deserial
 :func:`repair`. Every problem is a :class:`BagError` with a one-line message.
 """
 
-from ham_rc_msgs_py.bag.layout import (
-    KEY_CONFIG_PATH,
-    KEY_CONFIG_YAML,
-    KEY_RECORDER,
-    KEY_SIM_TIME,
-    KEY_VERSION,
-    RECORDER_ID,
-    RECORDING_MARKER,
-    STORAGES,
-    TOPIC_TYPES,
-    VERSION,
-    make_custom_data,
-    topic_qos,
-    typestore,
-)
-from ham_rc_msgs_py.bag.reader import BagReader, deserialized, open_bag
-from ham_rc_msgs_py.bag.repair import RepairResult, repair
-from ham_rc_msgs_py.bag.writer import BagWriter
-from ham_rc_msgs_py.errors import BagError
-
-__all__ = [
-    "KEY_CONFIG_PATH",
-    "KEY_CONFIG_YAML",
-    "KEY_RECORDER",
-    "KEY_SIM_TIME",
-    "KEY_VERSION",
-    "RECORDER_ID",
-    "RECORDING_MARKER",
-    "STORAGES",
-    "TOPIC_TYPES",
-    "VERSION",
-    "BagError",
-    "BagReader",
-    "BagWriter",
-    "RepairResult",
-    "deserialized",
-    "make_custom_data",
-    "open_bag",
-    "repair",
-    "topic_qos",
-    "typestore",
-]
+# Re-exports (``X as X``): ``from ham_rc_msgs_py import bag`` then ``bag.open_bag`` etc.
+from ham_rc_msgs_py.bag import layout as layout
+from ham_rc_msgs_py.bag.layout import KEY_CONFIG_PATH as KEY_CONFIG_PATH
+from ham_rc_msgs_py.bag.layout import KEY_CONFIG_YAML as KEY_CONFIG_YAML
+from ham_rc_msgs_py.bag.layout import KEY_RECORDER as KEY_RECORDER
+from ham_rc_msgs_py.bag.layout import KEY_SIM_TIME as KEY_SIM_TIME
+from ham_rc_msgs_py.bag.layout import KEY_VERSION as KEY_VERSION
+from ham_rc_msgs_py.bag.layout import RECORDER_ID as RECORDER_ID
+from ham_rc_msgs_py.bag.layout import RECORDING_MARKER as RECORDING_MARKER
+from ham_rc_msgs_py.bag.layout import STORAGES as STORAGES
+from ham_rc_msgs_py.bag.layout import TOPIC_TYPES as TOPIC_TYPES
+from ham_rc_msgs_py.bag.layout import VERSION as VERSION
+from ham_rc_msgs_py.bag.layout import make_custom_data as make_custom_data
+from ham_rc_msgs_py.bag.layout import topic_qos as topic_qos
+from ham_rc_msgs_py.bag.layout import typestore as typestore
+from ham_rc_msgs_py.bag.reader import BagReader as BagReader
+from ham_rc_msgs_py.bag.reader import deserialized as deserialized
+from ham_rc_msgs_py.bag.reader import open_bag as open_bag
+from ham_rc_msgs_py.bag.repair import RepairResult as RepairResult
+from ham_rc_msgs_py.bag.repair import repair as repair
+from ham_rc_msgs_py.bag.writer import BagWriter as BagWriter
+from ham_rc_msgs_py.errors import BagError as BagError
