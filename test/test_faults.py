@@ -672,9 +672,10 @@ def test_divergent_gain_trips_watchdog_fault_then_frozen_replay(launch):
 def test_overlong_rest_is_a_fault(launch):
     """``plant:max_rest_s`` shorter than the rests (0.5 s after period 3): a watchdog fault.
 
-    The plant reports it 0.1 s into the rest after period 3. Whether the supervisor hears of it
-    before or after the learner's result of period 3 is a race; either way the period current at
-    the fault (3, or 4 if its plan was out) is reported with cost None, and no plan follows.
+    The plant reports it 0.1 s into the rest after period 3 and revokes what is queued, as a
+    divergence trip does. Whether the supervisor hears of it before or after the learner's
+    result of period 3 is a race; either way no period is played after the fault, and every
+    period that was played (3 included, when its rest ends) is reported with its cost.
     """
     with FaultListener(procs=launch.procs) as ros:
         launch('plant', max_rest_s=0.1)
@@ -683,28 +684,21 @@ def test_overlong_rest_is_a_fault(launch):
         ros.wait_state('fault', STARTUP_S + 4 * PERIOD_WALL_S)
         reason = '‖x‖ not below b = 0.02 within 0.1 s of rest'
         watchdog = ros.wait(lambda: ros.event('watchdog', period=3), 5.0, 'the watchdog event')
-        assert watchdog['reason'] == reason, watchdog
+        assert watchdog['reason'] == reason and watchdog['aborted'] is False, watchdog
         status = ros.status()
         assert status['state'] == 'fault' and status['fault'] == f'plant watchdog: {reason}'
-        current = status['period']
-        assert current in (3, 4), status
-        time.sleep(1.5)
-        assert max(p['period'] for p in ros.all_plans()) == current, 'learning stopped'
-        assert ros.state() == 'fault' and ros.status()['fault'] is not None
+        assert status['period'] in (3, 4), status
         twin = twin_reports(3)
-        assert [ros.report(p)['cost'] for p in (1, 2)] == [r.cost for r in twin[:2]]
-        assert ros.report(3)['cost'] == (twin[2].cost if current == 4 else None)
+        ros.wait(lambda: ros.report(3), 10.0, 'the report of period 3 (after its rest)')
+        time.sleep(1.5)
+        assert ros.event('period_started', period=4) is None, 'a period played after the fault'
+        assert max(p['period'] for p in ros.all_plans()) <= 4, 'learning stopped'
+        assert [ros.report(p)['cost'] for p in (1, 2, 3)] == [r.cost for r in twin], \
+            'every played period is reported with its cost'
+        assert all(r['cost'] is not None for r in ros.reports.values()), ros.reports
+        assert ros.state() == 'fault' and ros.status()['fault'] is not None
         assert_alive(launch.procs)
         assert_no_traceback(launch.procs)
-        played_after_fault = current == 4 and ros.event('period_started', period=4) is not None
-        report = ros.report(current)
-    if played_after_fault:
-        pytest.xfail(
-            'product bug: after the fault the plant still played period 4 (its plan was out '
-            'before the fault; a rest timeout, unlike a position/velocity trip, drops nothing, and '
-            'the supervisor does not revoke the plan), although the supervisor logs "learning '
-            'stopped, ū = 0"; the period is then reported with cost None ("incomplete") although '
-            f'all its samples were measured: {report}')
 
 
 @pytest.mark.ros
@@ -726,8 +720,9 @@ def test_ham_rc_run_exits_1_on_a_supervisor_fault(spawn, tmp_path):
     twin = twin_reports(3)
     assert [r[:3] for r in rows[:2]] == [[str(r.period), r.phase.value, repr(r.cost)]
                                          for r in twin[:2]], rows
-    # Period 3 is complete, but its cost is dropped if the fault beat its result (a race).
-    assert rows[2][:2] == ['3', 'base'] and rows[2][2] in ('', repr(twin[2].cost)), rows
+    # No row without a cost (period 3's row is there if its rest ended before the run stopped).
+    assert all(r[2] != '' for r in rows), rows
+    assert len(rows) < 3 or rows[2][:3] == ['3', 'base', repr(twin[2].cost)], rows
 
 
 # ------------------------------------------------------------------------------------------

@@ -80,15 +80,17 @@ def test_safeguarded_rule_accepts_after_backoff_and_keeps_smaller_gain() -> None
 
 
 def test_gain_schedule_decays_per_accepted_update() -> None:
-    proc = make(gain_decay=0.5)
+    """K(i) = gain · gain_decay^(i − 1) for the i-th update, as documented."""
+    gain, decay = 2.0, 0.5
+    proc = make(gain=gain, gain_decay=decay)
     proc.start()
     gains = []
-    p = proc.current
-    for cost in (10.0, 0, 9.0, 0, 8.0, 0):
+    for cost in (10.0, 0, 9.0, 0, 8.0, 0, 7.0, 0):
         p = feed(proc, cost)
         if p.action is Action.UPDATE:
             gains.append(p.gain)
-    assert gains == [2.0, 2.0, 1.0]
+    assert len(gains) == 4
+    assert gains == [gain * decay ** (i - 1) for i in range(1, len(gains) + 1)]
 
 
 def test_incomplete_period_repeats_the_step() -> None:
@@ -198,3 +200,51 @@ def test_unexpected_events_are_refused() -> None:
 def test_bad_settings_rejected(bad: dict) -> None:
     with pytest.raises(ValueError):
         make(**bad)
+
+
+# -- faults ---------------------------------------------------------------------------------
+def _rest(proc: RepetitiveProcedure, period: int) -> None:
+    proc.on_rest(period, 5.0 * period, 5.0 * period + 4.0, 5.0 * period + 4.5)
+
+
+def test_fault_after_a_complete_period_still_reports_its_cost() -> None:
+    """A rest timeout after period 3, heard before 3's result: 3 is reported with its cost,
+    is not learned from, and no plan follows until a resume, which replays the last accepted
+    input frozen."""
+    proc = make()
+    proc.start()
+    feed(proc, 10.0, 0.0)  # period 1 base, 2 perturbed; period 3 (update) is current
+    for p in (1, 2):
+        _rest(proc, p)
+    assert proc.current.period == 3
+    proc.on_fault("rest too long", period=3, aborted=False)
+    assert proc.on_period_result(PeriodResult(3, 5.0, True)) is None  # stopped
+    _rest(proc, 3)
+    assert [(r.period, r.cost) for r in proc.history] == [(1, 10.0), (2, 0.0), (3, 5.0)]
+    plan = proc.resume()
+    assert (plan.period, plan.phase, plan.action, plan.base) == (4, Phase.FROZEN, Action.REPLAY, 1)
+
+
+def test_fault_before_a_planned_period_played_drops_it_unreported() -> None:
+    proc = make()
+    proc.start()
+    feed(proc, 10.0, 0.0, 5.0)  # period 4 (perturbed) is planned, not played
+    for p in (1, 2, 3):
+        _rest(proc, p)
+    proc.on_fault("rest too long after 3", period=3, aborted=False)
+    assert [r.period for r in proc.history] == [1, 2, 3]
+    with pytest.raises(ProcedureError):
+        proc.on_period_result(PeriodResult(4, 1.0, True))
+    plan = proc.resume()
+    assert plan.period == 5 and plan.phase is Phase.FROZEN and plan.base == 3
+
+
+def test_aborted_period_is_reported_without_a_cost() -> None:
+    proc = make()
+    proc.start()
+    feed(proc, 10.0)
+    _rest(proc, 1)
+    proc.on_fault("diverged", period=2, aborted=True)
+    _rest(proc, 2)
+    assert [(r.period, r.cost) for r in proc.history] == [(1, 10.0), (2, None)]
+    assert proc.frozen_at == 2 and proc.stopped

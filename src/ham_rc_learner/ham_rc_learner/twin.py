@@ -25,6 +25,7 @@ from ham_rc_learner.core.procedure import (
     PeriodReport,
     PeriodResult,
     RepetitiveProcedure,
+    plant_fault,
 )
 from ham_rc_learner.core.results import (
     summarize,
@@ -71,7 +72,12 @@ def simulate(
     on_report: Callable[[PeriodReport], None] | None = None,
     keep_signals: bool = True,
 ) -> ExperimentResult:
-    """Run the experiment of ``config`` to its end (or to a fault) and return the reports."""
+    """Run the experiment of ``config`` to its end and return the reports.
+
+    After a fault (``ExperimentResult.fault``) no period is played any more; the plant rests on
+    until its rest ends (at most ``max_rest_s``), so the period played before the fault is
+    reported, as the supervisor reports it in the distributed run.
+    """
     n = config.n_samples
     player = player_from_parameters(config.values, n)
     plant = player.plant
@@ -90,7 +96,7 @@ def simulate(
     offer(procedure.start())
     y = np.empty((n, plant.n_joints))
     playing: int | None = None
-    k = 0
+    k = after_fault = 0
     while True:
         due = player.tick(wait_for_command=True)
         for kind, f in player.outbox:
@@ -103,16 +109,20 @@ def simulate(
                     f["end_sample"] / rate,
                     f["ready_sample"] / rate,
                 )
-            elif kind == "watchdog" or (kind == "input_rejected" and "clipped" not in f["reason"]):
-                result.fault = f["reason"]
-                procedure.on_fault(f["reason"])
+            elif (fault := plant_fault(kind, f)) is not None and result.fault is None:
+                result.fault = fault[0]
+                procedure.on_fault(*fault)
         player.outbox.clear()
         for report in procedure.pop_reports():
             result.reports.append(report)
             if on_report is not None:
                 on_report(report)
-        if result.fault is not None or not due:
-            break  # a fault, or the rest after the last period is over and nothing is queued
+        if not due:
+            break  # the rest after the last period is over and nothing is queued
+        if result.fault is not None:  # the plant rests on; the period before is reported
+            after_fault += 1
+            if after_fault > config.max_rest_samples():
+                break
         if playing is not None:
             y[k] = plant.position
             k += 1

@@ -163,7 +163,7 @@ RECORD_FIELDS: dict[str, dict[str, Any]] = {
     },
     "state": {"state": str, "period": int, "frozen_at": _opt_int, "detail": str},
     "input_rejected": {"period": int, "reason": str},
-    "watchdog": {"period": _opt_int, "sample": int, "reason": str},
+    "watchdog": {"period": _opt_int, "sample": int, "aborted": _bool, "reason": str},
 }
 
 

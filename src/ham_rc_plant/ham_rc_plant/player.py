@@ -159,11 +159,13 @@ class PeriodPlayer:
                         {
                             "period": self.last_period,
                             "sample": self.plant.index,
+                            "aborted": False,
                             "reason": f"‖x‖ not below b = {self.bound:g} within "
                             f"{self.max_rest_samples / self.plant.rate_hz:g} s of rest",
                         },
                     )
                 )
+                self._revoke()  # a fault: nothing planned before it may play
             if self.ready:
                 command = self._take_next()
                 if command is not None:
@@ -221,13 +223,18 @@ class PeriodPlayer:
                 {
                     "period": p.command.period,
                     "sample": self.plant.index,
+                    "aborted": True,
                     "reason": f"period aborted: {reason}",
                 },
             )
         )
-        self.refuse_up_to = max(self.highest_offered, p.command.period)
-        self.pending.clear()
         self._close(p)
+        self._revoke()
+
+    def _revoke(self) -> None:
+        """After a fault: drop every queued command and refuse those planned before it."""
+        self.refuse_up_to = max(self.highest_offered, self.last_period or 0)
+        self.pending.clear()
 
     def _close(self, p: _Playing) -> None:
         self.last_period = p.command.period

@@ -55,6 +55,7 @@ __all__ = [
     "ProcedureSettings",
     "RepetitiveProcedure",
     "StopRule",
+    "plant_fault",
 ]
 
 
@@ -84,6 +85,7 @@ class RepetitiveProcedure:
         self.stopped = False
         self.frozen_at: int | None = None  # i_stp, as a period number
         self._awaiting_result = False
+        self._measured_after_fault = False  # the awaited period ended before a fault
         self._requests: list[str] = []
         self._costs: dict[int, float | None] = {}
         self.fault: str | None = None
@@ -109,6 +111,7 @@ class RepetitiveProcedure:
             "frozen_at": self.frozen_at,
             "fault": self.fault,
             "awaiting_result": self._awaiting_result,
+            "measured_after_fault": self._measured_after_fault,
             "requests": list(self._requests),
             "costs": [[p, c] for p, c in self._costs.items()],
             "phases": [[p, ph.value] for p, ph in self._phases.items()],
@@ -134,6 +137,7 @@ class RepetitiveProcedure:
         proc.finished, proc.stopped = bool(d["finished"]), bool(d["stopped"])
         proc.frozen_at, proc.fault = d["frozen_at"], d["fault"]
         proc._awaiting_result = bool(d["awaiting_result"])
+        proc._measured_after_fault = bool(d["measured_after_fault"])
         proc._requests = [str(r) for r in d["requests"]]
         proc._costs = {int(p): None if c is None else float(c) for p, c in d["costs"]}
         proc._phases = {int(p): Phase(ph) for p, ph in d["phases"]}
@@ -179,20 +183,32 @@ class RepetitiveProcedure:
         """Resume learning at the next period from the input being replayed."""
         self._requests.append("unfreeze")
 
-    def on_fault(self, reason: str) -> None:
+    def on_fault(self, reason: str, period: int | None = None, aborted: bool = True) -> None:
         """A fault (divergence, rejected input, lost node): stop learning, keep what was learned.
 
         No further plan is issued (the plant rests at ū = 0, held by its PD pre-feedback). The
         last accepted input stays the base; :meth:`resume` then replays it with learning frozen
         (``freeze_replay`` does not apply: after a fault only the last *accepted* input is safe).
-        A period whose result is still awaited is dropped.
+
+        ``period`` is the period the fault concerns and ``aborted`` whether it was cut short.
+        If the awaited period is a later one, it was planned but never played: it is dropped
+        unreported. If it is that period and it was played to its end (a rest timeout after
+        it), its result is still awaited and reported with its cost, but not learned from.
+        Otherwise (aborted, or unknown) the awaited period is reported without a cost.
         """
         self.fault = reason
         self.stopped = True
-        if self._awaiting_result and self.current is not None:
-            self._awaiting_result = False
-            self._costs[self.current.period] = None
-            self._phases[self.current.period] = self.current.phase
+        cur = self.current
+        self._measured_after_fault = False
+        if self._awaiting_result and cur is not None:
+            if period is not None and cur.period == period and not aborted:
+                self._measured_after_fault = True  # its result is on its way
+            elif period is not None and cur.period > period:
+                self._awaiting_result = False  # never played: no report
+            else:
+                self._awaiting_result = False
+                self._costs[cur.period] = None
+                self._phases[cur.period] = cur.phase
         base = self._accepted.period if self._accepted is not None else None
         self._next = (
             Phase.FROZEN,
@@ -228,6 +244,9 @@ class RepetitiveProcedure:
         self._costs[plan.period] = result.cost if result.complete else None
         self._phases[plan.period] = plan.phase
         self._collect(plan.period)
+        if self._measured_after_fault:  # reported, not learned from
+            self._measured_after_fault = False
+            return None if self.stopped or self.finished else self._issue_next()
         if result.complete:
             assert result.cost is not None  # checked above
             self._last_cost = result.cost
@@ -272,7 +291,8 @@ class RepetitiveProcedure:
 
     def _gain(self) -> float:
         s = self.settings
-        return s.gain * s.gain_decay ** max(self._updates - 1, 0) * self._gain_scale
+        # The i-th update (i = accepted updates so far + 1) gets K(i) = gain · decay^(i − 1).
+        return s.gain * s.gain_decay**self._updates * self._gain_scale
 
     def _judge(self, plan: PeriodPlan, cost: float) -> None:
         """Decide what follows ``plan`` given its cost (Step i(a) and the stop rule (10))."""
@@ -356,3 +376,16 @@ class RepetitiveProcedure:
         self.current = plan
         self._awaiting_result = True
         return plan
+
+
+def plant_fault(kind: str, fields: dict[str, Any]) -> tuple[str, int | None, bool] | None:
+    """The fault a plant event means for the procedure, as ``on_fault``'s arguments, or None.
+
+    A watchdog (a period aborted, or a rest too long) and a refused input are faults; a
+    clipped input is not (it is played, saturated).
+    """
+    if kind == "watchdog":
+        return fields["reason"], fields["period"], bool(fields["aborted"])
+    if kind == "input_rejected" and "clipped" not in fields["reason"]:
+        return fields["reason"], fields["period"], True
+    return None

@@ -33,6 +33,7 @@ from ham_rc_learner.core.procedure import (
     PeriodResult,
     ProcedureError,
     RepetitiveProcedure,
+    plant_fault,
 )
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
@@ -184,9 +185,11 @@ class SupervisorNode(Node):
             kind, f = record_from_msg(msg)
         except MessageError:
             return
-        if kind == "watchdog" or (kind == "input_rejected" and "clipped" not in f["reason"]):
+        fault = plant_fault(kind, f)
+        if fault is not None:
             if self.state not in ("fault", "finished") and self.procedure.current is not None:
-                self._fault(f"plant {kind}: {f['reason']}")
+                reason, period, aborted = fault
+                self._fault(f"plant {kind}: {reason}", period, aborted)
             return
         if kind != "rest_ended" or f["period"] is None:
             return
@@ -204,9 +207,9 @@ class SupervisorNode(Node):
         self._flush_reports()
         self._save()
 
-    def _fault(self, reason: str) -> None:
+    def _fault(self, reason: str, period: int | None = None, aborted: bool = True) -> None:
         """Stop learning, keep the last accepted input, say so on the state topic."""
-        self.procedure.on_fault(reason)
+        self.procedure.on_fault(reason, period, aborted)
         self.get_logger().error(
             f"fault: {reason}; learning stopped, ū = 0, last good input kept "
             "(call start to replay it)"
