@@ -8,6 +8,7 @@ from typing import Any
 
 from ham_rc_learner.analysis.periods import _fmt
 from ham_rc_learner.analysis.report import analyze
+from ham_rc_learner.cli.common import WriteError, check_output_dir
 from ham_rc_learner.core.results import summarize
 
 __all__ = ["register"]
@@ -34,7 +35,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def _command(args: argparse.Namespace) -> int:
-    result = analyze(args.bag, args.out, late_period=args.late_period)
+    check_output_dir(args.out)
+    try:
+        result = analyze(args.bag, args.out, late_period=args.late_period)
+    except OSError as exc:
+        raise WriteError(
+            f"cannot write the analysis to {args.out}: {exc.strerror or exc}"
+        ) from None
     s = summarize(result.reports, result.frozen_at)
     match = {
         None: "no supervisor reports to compare",

@@ -2,14 +2,45 @@
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 from ham_rc_learner.core.procedure import PeriodReport
 from ham_rc_msgs_py.errors import HamRcError
 
-__all__ = ["UserError", "format_progress"]
+__all__ = ["UserError", "WriteError", "check_output_dir", "format_progress"]
 
 
 class UserError(HamRcError):
     """A problem with the user's input (exit status 2)."""
+
+
+class WriteError(HamRcError):
+    """Results could not be written (disk full, permissions changed meanwhile): exit 1."""
+
+    exit_status = 1
+
+
+def check_output_dir(path: Path, option: str = "--out", given: Path | None = None) -> None:
+    """UserError, before anything runs, if ``path`` cannot be (or be made) a writable directory.
+
+    It may exist as a directory, or not exist at all (it is created later, with its parents);
+    it must not be a file, and the directory it is or would be created in must be writable.
+    """
+    path = Path(path)
+    option = f"{option} {given if given is not None else path}"
+    if path.exists() and not path.is_dir():
+        raise UserError(f"{option}: exists and is not a directory")
+    parent = path.absolute()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{option}: cannot be created, {parent} is not a directory")
+    try:  # access() says yes to root even on a read-only file system: try it
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as exc:
+        raise UserError(f"{option}: cannot write in {parent} ({exc.strerror})") from None
 
 
 def format_progress(report: PeriodReport, total: int) -> str:

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from ham_rc_learner.cli.common import UserError, format_progress
+from ham_rc_learner.cli.common import UserError, check_output_dir, format_progress
 from ham_rc_learner.core.config import load_config
 from ham_rc_learner.core.procedure import PeriodReport
 
@@ -65,6 +65,9 @@ def register(subparsers: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from ham_rc_learner.launch import RunOptions, parse_nodes, run_experiment
 
+    check_output_dir(args.out)
+    if args.record is not None:
+        check_output_dir(args.record.absolute().parent, "--record", args.record)
     load_config(args.config)  # fail fast, before any process starts
     try:
         nodes = parse_nodes(args.nodes)

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ham_rc_learner.cli.common import format_progress
+from ham_rc_learner.cli.common import WriteError, check_output_dir, format_progress
 from ham_rc_learner.core.config import load_config
 from ham_rc_learner.core.procedure import PeriodReport
 
@@ -27,6 +27,7 @@ def register(subparsers: Any) -> None:
 def _simulate(args: argparse.Namespace) -> int:
     from ham_rc_learner.twin import simulate, write_results
 
+    check_output_dir(args.out)
     config = load_config(args.config)
     total = config["max_periods"]
     started = time.perf_counter()
@@ -36,7 +37,10 @@ def _simulate(args: argparse.Namespace) -> int:
             print(format_progress(report, total), flush=True)
 
     result = simulate(config, on_report=show)
-    write_results(result, args.out)
+    try:
+        write_results(result, args.out)
+    except OSError as exc:
+        raise WriteError(f"cannot write the results to {args.out}: {exc.strerror or exc}") from None
     if result.fault is not None:
         print(
             f"ham-rc simulate: error: fault: {result.fault}; kept {args.out}/periods.csv",
