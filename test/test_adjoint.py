@@ -67,3 +67,50 @@ def test_cross_coupling_is_symmetric() -> None:
     r2 = _derivative(impulse)
     assert np.max(np.abs(r1[:, 1])) > 1e-5
     np.testing.assert_allclose(r1[:, 1], r2[:, 0], rtol=1e-6, atol=1e-12)
+
+
+# -- along a time-varying trajectory ---------------------------------------------------------
+def _norm(a: np.ndarray) -> float:
+    return float(np.sqrt(inner(a, a, RATE)))
+
+
+def _tracking_system() -> ClosedLoopArm:
+    """The arm with the PD gains of config/tracking.yaml."""
+    return ClosedLoopArm(ArmParameters(), PDPreFeedback(kp=(100.0, 100.0), kd=(45.0, 17.0)))
+
+
+def _adjoint_mismatch(nominal: np.ndarray, rng: np.random.Generator) -> float:
+    """|⟨dΣ(u)v, w⟩ − ⟨v, R dΣ(u)(R w)⟩| / (‖dΣ(u)v‖ ‖w‖) at a time-symmetric nominal u."""
+    def derivative(v: np.ndarray) -> np.ndarray:
+        plus = SampledPlant(_tracking_system(), RATE).run(nominal + EPS * v)
+        minus = SampledPlant(_tracking_system(), RATE).run(nominal - EPS * v)
+        return (plus - minus) / (2 * EPS)
+
+    v, w = _smooth_signal(rng), _smooth_signal(rng)
+    dv = derivative(v)
+    lhs = inner(dv, w, RATE)
+    rhs = inner(v, reverse(derivative(reverse(w))), RATE)
+    return abs(lhs - rhs) / (_norm(dv) * _norm(w))
+
+
+def _swing(amplitude: float) -> np.ndarray:
+    """A time-symmetric input (u = R u) that swings the arm out ~amplitude rad and back."""
+    t = np.arange(N) / RATE
+    bump = 0.5 * (1.0 - np.cos(2.0 * np.pi * t / (t[-1] + 1.0 / RATE)))
+    u = amplitude * np.column_stack([100.0 * bump, 60.0 * bump**2])
+    return 0.5 * (u + reverse(u))
+
+
+def test_adjoint_identity_along_a_time_varying_trajectory() -> None:
+    """Theorem 1, eq. (5), linearised along a large swing (≈ 1 rad) from rest, not at rest.
+
+    The trajectory is not time-symmetric (it starts at rest and is dissipative), so (5) holds
+    approximately here, not exactly. Measured (2026-12-16, 8 random pairs, tracking.yaml's PD
+    gains): normalised mismatch 1.6e-3 to 1.2e-2 for a 1 rad swing, 5e-5 to 3e-3 for 0.5 rad,
+    against < 3e-12 at rest (docs/decisions.md). The tolerance, 3e-2, is above that.
+    """
+    rng = np.random.default_rng(3)
+    along = [_adjoint_mismatch(_swing(1.0), rng) for _ in range(3)]
+    assert max(along) <= 3e-2, along
+    at_rest = _adjoint_mismatch(np.zeros((N, 2)), rng)
+    assert at_rest <= 1e-9 and min(along) > 10 * at_rest, (at_rest, along)
