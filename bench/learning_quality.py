@@ -117,6 +117,28 @@ def timed(name: str, gains: str, job: Callable[[], ExperimentResult]) -> Run:
     return Run(name, gains, result if not error else None, time.perf_counter() - start, error)
 
 
+def arimoto_grid_search(base: ExperimentConfig, grid_p: Sequence[float], grid_d: Sequence[float],
+                        lead: int) -> list[tuple[ArimotoGains, Run]]:
+    """Run Arimoto PD on every (Γ_p, Γ_d) of the grid through the sweep code (ham-rc sweep's:
+    ``ham_rc_learner.sweep``), one local worker process per core; failures recorded as timed()."""
+    from functools import partial
+
+    from ham_rc_learner.sweep import expand, open_executor, run_points
+
+    points = expand({"gamma_p": grid_p, "gamma_d": grid_d})
+    gains = [ArimotoGains(p["gamma_p"], p["gamma_d"], lead) for p in points]
+    with open_executor() as (executor, _):
+        outcomes = run_points(partial(simulate_arimoto, base, keep_signals=False), gains, executor)
+    grid: list[tuple[ArimotoGains, Run]] = []
+    for g, outcome in zip(gains, outcomes):
+        result, error = outcome.value, outcome.error or ""
+        if result is not None and not all(math.isfinite(r.cost) for r in result.reports):
+            error = "non-finite cost"
+        grid.append((g, Run("Arimoto PD", f"Γp = {g.proportional:g}, Γd = {g.derivative:g}",
+                            result if not error else None, outcome.wall_s, error)))
+    return grid
+
+
 def cell(value: int | float | None, fmt: str = "d") -> str:
     return "—" if value is None else format(value, fmt)
 
@@ -235,12 +257,7 @@ def main(argv: list[str] | None = None) -> int:
                         lambda: simulate(variant(base, stop_rule="safeguarded"), keep_signals=False))
 
     print(f"\n## Grid search, Arimoto PD (lead {args.lead}, freeze on cost increase)\n")
-    grid: list[tuple[ArimotoGains, Run]] = []
-    for kp in args.grid_p:
-        for kd in args.grid_d:
-            gains = ArimotoGains(kp, kd, args.lead)
-            grid.append((gains, timed("Arimoto PD", f"Γp = {kp:g}, Γd = {kd:g}",
-                                      lambda g=gains: simulate_arimoto(base, g, keep_signals=False))))
+    grid = arimoto_grid_search(base, args.grid_p, args.grid_d, args.lead)
     print("\n".join(grid_table([run for _, run in grid], first_cost, "Γ_p, Γ_d")))
     ranked = [(run.metrics(first_cost), gains, run) for gains, run in grid if run.result is not None]
     _, best_gains, arimoto = min(ranked, key=lambda item: item[0].key())
