@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 import ham_rc_learner.core
+import ham_rc_learner.sweep
 import ham_rc_plant.models
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -29,6 +30,7 @@ def _modules(package) -> list[str]:
 ROS_FREE = [
     *_modules(ham_rc_learner.core),
     *_modules(ham_rc_plant.models),
+    *_modules(ham_rc_learner.sweep),  # a sweep runs the twin: no ROS on its workers either
     "ham_rc_plant.simulator",
     "ham_rc_plant.player",
     "ham_rc_plant.factory",
