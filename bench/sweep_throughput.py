@@ -36,7 +36,7 @@ import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from contextlib import ExitStack, contextmanager
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -104,7 +104,7 @@ def measure(func: Callable[[Any], Any], points: list, executor: Executor | None)
 
 
 def header() -> str:
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     load = "/".join(f"{v:.2f}" for v in os.getloadavg())
     return (f"sweep throughput benchmark  {now}  {platform.machine()}  cores {os.cpu_count()}  "
             f"load {load}  python {platform.python_version()}")
@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         executor, client = dask_executor(address, timeout_s=60)
         stack.callback(client.close)
         executors["dask 1"] = executor
-        for name, ex in executors.items():  # warm: workers up, modules imported
+        for ex in executors.values():  # warm: workers up, modules imported
             measure(run_twin_point, points[:2], ex)
         for _ in range(args.rounds):
             for name, ex in executors.items():
