@@ -234,9 +234,8 @@ def test_resume_runs_nothing_new(tmp_path: Path, capsys) -> None:
     assert "(1 run now, 1 done earlier)" in capsys.readouterr().out
     assert victim.stat().st_mtime_ns != before[victim]
     untimed = [{k: v for k, v in r.items() if k != "wall_s"} for r in rows_of(out)]
-    assert untimed == [
-        {k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(csv_before.splitlines())
-    ]
+    earlier = csv.DictReader(csv_before.splitlines())
+    assert untimed == [{k: v for k, v in r.items() if k != "wall_s"} for r in earlier]
 
 
 @pytest.mark.timeout(180)

@@ -16,7 +16,9 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (bag reading and writing): no rosdep key; installed from PyPI, pinned in requirements.lock -->
+  <!-- distributed (ham-rc sweep on a Dask cluster, imported only with scheduler given): no rosdep key; installed from PyPI, pinned in requirements.lock -->
 
   <test_depend>python3-pytest</test_depend>
 

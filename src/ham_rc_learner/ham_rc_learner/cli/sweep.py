@@ -14,9 +14,12 @@ import argparse
 import shlex
 import sys
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from ham_rc_msgs_py.errors import HamRcError
+
+if TYPE_CHECKING:  # the sweep package is imported when the verb runs, not at start-up
+    from ham_rc_learner.sweep import Progress
 
 __all__ = ["register"]
 
@@ -76,7 +79,7 @@ class ProgressDisplay:
         self.tty = stream.isatty()
         self.open = False
 
-    def update(self, progress: Any) -> None:
+    def update(self, progress: Progress) -> None:
         done = progress.resumed + progress.done
         width = 24
         filled = round(width * done / progress.total) if progress.total else width

@@ -20,8 +20,9 @@ from ham_rc_learner.sweep.execute import Outcome, run_points
 from ham_rc_learner.sweep.grid import format_value
 from ham_rc_learner.sweep.plan import TwinPoint, TwinSweep, result_row, run_twin_point
 from ham_rc_learner.sweep.report import sweep_markdown, write_figure
-from ham_rc_learner.sweep.store import SweepStore, atomic_write
+from ham_rc_learner.sweep.store import SweepStore
 from ham_rc_learner.twin import ExperimentResult
+from ham_rc_msgs_py.atomic import atomic_write_text
 
 __all__ = ["Progress", "SweepOutcome", "run_sweep"]
 
@@ -119,6 +120,6 @@ def run_sweep(
         entries = [(p, rows[p.index]) for p in sweep.points if p.index in rows]
         figure = write_figure(sweep, entries, store.out) if finished else None
         text = sweep_markdown(sweep, entries, command, figure.name if figure else None)
-        atomic_write(store.out / "sweep.md", text)
+        atomic_write_text(store.out / "sweep.md", text)
     files = [store.csv, store.out / "sweep.md", *([figure] if figure else [])]
     return SweepOutcome([rows[i] for i in sorted(rows)], len(todo), progress.resumed, files)

@@ -15,7 +15,6 @@ import csv
 import io
 import json
 import math
-import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,17 +24,9 @@ import yaml
 from ham_rc_learner.sweep.grid import SweepError, format_value
 from ham_rc_learner.sweep.plan import ROW_FIELDS, TwinPoint
 from ham_rc_learner.twin import ExperimentResult, write_results
+from ham_rc_msgs_py.atomic import atomic_write_text
 
-__all__ = ["SweepStore", "atomic_write", "format_cell", "read_sweep_csv"]
-
-
-def atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+__all__ = ["SweepStore", "format_cell", "read_sweep_csv"]
 
 
 def format_cell(field: str, value: Any) -> str:
@@ -101,7 +92,7 @@ class SweepStore:
             self.points.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise SweepError(f"{self.out}: cannot create ({exc.strerror})") from None
-        atomic_write(self.out / "sweep.json", json.dumps(spec, indent=2) + "\n")
+        atomic_write_text(self.out / "sweep.json", json.dumps(spec, indent=2) + "\n")
 
     def point_dir(self, point: TwinPoint) -> Path:
         return self.points / point.id
@@ -124,8 +115,9 @@ class SweepStore:
         """Write a point's results, then its ``point.json`` (the mark that it is done)."""
         folder = self.point_dir(point)
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "parameters.yaml").write_text(
-            f"# sweep point {point.id}: {point.label()}\n" + parameter_file_text(point.sections)
+        atomic_write_text(
+            folder / "parameters.yaml",
+            f"# sweep point {point.id}: {point.label()}\n" + parameter_file_text(point.sections),
         )
         if result is not None:
             write_results(result, folder)
@@ -134,7 +126,7 @@ class SweepStore:
             "grid": {k: format_value(v) for k, v in point.grid.items()},
             "row": {f: _json_safe(row[f]) for f in ROW_FIELDS},
         }
-        atomic_write(folder / "point.json", json.dumps(stored, indent=2) + "\n")
+        atomic_write_text(folder / "point.json", json.dumps(stored, indent=2) + "\n")
 
     def write_csv(self, rows: Iterable[dict[str, Any]]) -> None:
         """Rewrite ``sweep.csv`` (atomically) with these rows, in the order given."""
@@ -144,4 +136,4 @@ class SweepStore:
         writer.writerow(fields)
         for row in rows:
             writer.writerow([format_cell(f, row.get(f)) for f in fields])
-        atomic_write(self.csv, buffer.getvalue())
+        atomic_write_text(self.csv, buffer.getvalue())
