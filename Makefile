@@ -82,7 +82,8 @@ bench: $(STAMP)
 # The top-level requirements; everything else in the lock is transitive.
 LOCK_TOP  := 'ros-jazzy-rclpy[fastrtps]' ros-jazzy-common-interfaces numpy scipy \
              rosbags pyyaml pytest pytest-timeout matplotlib colcon-common-extensions \
-             mcap mcap-ros2-support setuptools wheel ruff mypy types-PyYAML
+             mcap mcap-ros2-support setuptools wheel ruff mypy types-PyYAML \
+             pin example-robot-data
 LOCK_VENV ?= /tmp/ham_rc-lockvenv
 
 # Lists every distribution pip installed, minus pip itself (bootstrap upgrades
