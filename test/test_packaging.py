@@ -233,3 +233,17 @@ def test_colcon_build_ros2_run_layout(colcon_install, pkg, exe):
     assert path.read_text().startswith(f'#!{VENV_BIN}/python')
     env = colcon_env(colcon_install)
     assert str(colcon_install / pkg) in env['AMENT_PREFIX_PATH'].split(os.pathsep)
+
+
+@pytest.mark.slow
+def test_colcon_installs_the_urdfs(colcon_install):
+    """setup.py's data_files put the URDFs in share/ham_rc_plant/urdf, and the installed
+    package finds them there (the editable install finds src/ham_rc_plant/urdf instead)."""
+    share = colcon_install / 'ham_rc_plant' / 'share' / 'ham_rc_plant' / 'urdf'
+    assert (share / 'paper_two_link.urdf').is_file()
+    code = ('import ham_rc_plant.models.robots as r; '
+            'print(r.__file__); print(r.package_urdf_dir())')
+    out = subprocess.run([sys.executable, '-c', code], env=colcon_env(colcon_install),
+                         capture_output=True, text=True, check=True).stdout.split()
+    assert Path(out[0]).is_relative_to(colcon_install)  # the installed copy, not src/
+    assert Path(out[1]) == share

@@ -12,6 +12,9 @@ setup(
         # ament index marker: lets ament_index / `ros2 run` find the package
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # URDFs shipped with the plant (models/robots.py finds them here, or in the source
+        # tree for an editable install)
+        ('share/' + package_name + '/urdf', ['urdf/paper_two_link.urdf']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
