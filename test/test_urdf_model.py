@@ -159,8 +159,8 @@ def test_ur5_energy_balance_supplied_minus_dissipated(ur5) -> None:
     ubar = np.array([30.0, 30.0, 15.0, 3.0, 3.0, 3.0]) * np.sin((2.0 + phase) * t[:, None] + phase)
     change, supplied, dissipated = _power_balance(arm, plant, ubar, rate)
     assert abs(supplied) > 1.0 and dissipated > 1.0 and abs(change) > 1.0  # not vacuous
-    # The trapezoid rule is O(h²): at 10 kHz the balance closes to 2.5e-7 of the energy that
-    # flows through the arm (4e-6 J of 16.7 J supplied and 14.0 J dissipated; 4× less at 20 kHz).
+    # The trapezoid rule is O(h²): at 10 kHz the balance closes to 1.4e-7 of the energy that
+    # flows through the arm (4.2e-6 J of 16.7 J supplied + 14.0 J dissipated; 4× less at 20 kHz).
     assert abs(change - (supplied - dissipated)) < 1e-6 * (abs(supplied) + dissipated)
 
 
@@ -175,7 +175,7 @@ def test_ur5_energy_conserved_without_input_or_dissipation(ur5) -> None:
         plant.step((0.0,) * 6)
         energies.append(arm.energy(plant.state.tolist()))
     assert np.ptp(np.array(plant.position)) > 0.1
-    assert np.max(np.abs(np.array(energies) - e0)) < 1e-8 * e0
+    assert np.max(np.abs(np.array(energies) - e0)) < 1e-8 * e0  # measured 5.1e-9 (RK4, 1 kHz)
 
 
 def test_stored_energy_is_kinetic_plus_spring(ur5) -> None:
