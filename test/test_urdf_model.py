@@ -321,6 +321,7 @@ def test_ur5_without_reversal_the_identity_fails(ur5_arm) -> None:
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_named_robots_load_as_serial_fully_actuated_arms(name: str) -> None:
     robot = load_robot(name)
+    assert robot.name == name
     model = robot.model
     assert model.nq == model.nv == robot.n_joints == len(robot.joint_names) >= 2
     assert list(model.parents)[1:] == list(range(model.njoints - 1))

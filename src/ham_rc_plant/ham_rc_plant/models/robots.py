@@ -78,7 +78,7 @@ ROBOTS: dict[str, NamedRobot] = {
 
 @dataclass(frozen=True, eq=False)
 class Robot:
-    """A checked arm: its name, URDF file and (reduced) Pinocchio model."""
+    """A checked arm: its name (as asked for, or the URDF's), URDF file and reduced model."""
 
     name: str
     path: Path
@@ -193,7 +193,8 @@ def load_robot(robot: str, locked_joints: Sequence[str] | None = None) -> Robot:
     if locked:
         model = _reduced(model, locked, path)
     check_arm(model, str(path))
-    return Robot(name=str(model.name) or path.stem, path=path, model=model, locked_joints=locked)
+    name = robot if robot in ROBOTS else (str(model.name) or path.stem)
+    return Robot(name=name, path=path, model=model, locked_joints=locked)
 
 
 def _reduced(model: pin.Model, locked: tuple[str, ...], path: Path) -> pin.Model:
