@@ -7,7 +7,9 @@ supervisor's :class:`~ham_rc_learner.core.procedure.RepetitiveProcedure`. Events
 order the distributed sim-time run produces them: the player plays period n; its output buffer
 gives the cost; the procedure plans period n + 1, whose input is queued at once; the plant
 rests (ū ≡ 0) until ‖x‖ < b, which closes period n's report with Δt (eq. 9); period n + 1
-starts at that very sample.
+starts at that very sample. The output the learner learns from is the plant's *published*
+position (:meth:`~ham_rc_plant.simulator.SampledPlant.measured_position`, sensor noise
+included), as the learner node receives it on ``/joint_states``.
 """
 
 from __future__ import annotations
@@ -55,6 +57,7 @@ class ExperimentResult:
     outputs: dict[int, np.ndarray] = field(default_factory=dict)
     inputs: dict[int, np.ndarray] = field(default_factory=dict)
     fault: str | None = None
+    epsilons: dict[int, float] = field(default_factory=dict)  # ε of each perturbed period
 
     def summary(self) -> dict:
         return summarize(
@@ -81,7 +84,7 @@ def simulate(
     n = config.n_samples
     player = player_from_parameters(config.values, n)
     plant = player.plant
-    learner = ReversalLearner(config.cost(), n)
+    learner = ReversalLearner(config.cost(), n, joints=plant.n_joints)
     procedure = RepetitiveProcedure(config.procedure_settings())
     result = ExperimentResult(config)
     rate = config.rate_hz
@@ -89,6 +92,8 @@ def simulate(
     def offer(plan: PeriodPlan | None) -> None:
         if plan is not None:
             u = learner.input_for(plan)
+            if plan.period in learner.epsilons:
+                result.epsilons[plan.period] = learner.epsilons[plan.period]
             if keep_signals:
                 result.inputs[plan.period] = u
             player.offer(Command(plan.period, plan.error_bound, u))
@@ -124,7 +129,7 @@ def simulate(
             if after_fault > config.max_rest_samples():
                 break
         if playing is not None:
-            y[k] = plant.position
+            y[k] = plant.measured_position()  # the position the plant node publishes
             k += 1
         player.advance()
         if playing is not None and player.playing is None:  # the period just ended
@@ -133,7 +138,8 @@ def simulate(
                 if keep_signals:
                     result.outputs[playing] = done
                 cost = learner.record(playing, done)
-                offer(procedure.on_period_result(PeriodResult(playing, cost, True)))
+                step = learner.line_step(playing)
+                offer(procedure.on_period_result(PeriodResult(playing, cost, True, step)))
             playing = None
     result.frozen_at = procedure.frozen_at
     return result

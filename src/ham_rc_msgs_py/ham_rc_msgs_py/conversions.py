@@ -29,6 +29,7 @@ from ham_rc_msgs_py.errors import MessageError
 
 __all__ = [
     "PHASE_CODES",
+    "RECORD_DEFAULTS",
     "RECORD_FIELDS",
     "Feedforward",
     "MessageError",
@@ -44,7 +45,7 @@ __all__ = [
 ]
 
 HEADER = ("period", "error_bound", "phase_code", "n_samples")
-PHASE_CODES = {"base": 0, "perturbed": 1, "frozen": 2}
+PHASE_CODES = {"base": 0, "perturbed": 1, "frozen": 2, "trial": 3}
 _PHASES = {v: k for k, v in PHASE_CODES.items()}
 
 
@@ -119,6 +120,10 @@ def _opt_float(text: str) -> float | None:
     return None if text == "" else float(text)
 
 
+def _floats(text: str) -> list[float]:
+    return [float(v) for v in text.split(",")] if text else []
+
+
 def _bool(text: str) -> bool:
     if text not in ("true", "false"):
         raise ValueError(f"not a boolean: {text!r}")
@@ -136,8 +141,18 @@ RECORD_FIELDS: dict[str, dict[str, Any]] = {
         "gain": float,
         "epsilon": float,
         "error_bound": float,
+        "trial": _opt_int,
+        "amplitude": _floats,
+        "conjugate": _bool,
     },
-    "result": {"period": int, "cost": _opt_float, "complete": _bool, "samples": int},
+    "result": {
+        "period": int,
+        "cost": _opt_float,
+        "complete": _bool,
+        "samples": int,
+        "step": _opt_float,
+        "epsilon": _opt_float,
+    },
     "report": {
         "period": int,
         "phase": str,
@@ -167,9 +182,18 @@ RECORD_FIELDS: dict[str, dict[str, Any]] = {
 }
 
 
+#: Fields added after bags were first recorded: a record without one reads as this value.
+RECORD_DEFAULTS: dict[str, dict[str, Any]] = {
+    "plan": {"trial": None, "amplitude": [], "conjugate": False},
+    "result": {"step": None, "epsilon": None},
+}
+
+
 def _format(value: Any) -> str:
     if value is None:
         return ""
+    if isinstance(value, (list, tuple)):
+        return ",".join(repr(float(v)) for v in value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -184,6 +208,7 @@ def record_to_msg(kind: str, fields: Mapping[str, Any], level: int = 0) -> Diagn
     spec = RECORD_FIELDS.get(kind)
     if spec is None:
         raise MessageError(f"unknown record kind {kind!r}")
+    fields = {**RECORD_DEFAULTS.get(kind, {}), **fields}
     missing = set(spec) - set(fields)
     if missing:
         raise MessageError(f"{kind} record misses {', '.join(sorted(missing))}")
@@ -202,7 +227,11 @@ def record_from_msg(msg: DiagnosticStatus) -> tuple[str, dict[str, Any]]:
         raise MessageError(f"unknown record kind {msg.name!r}")
     raw = {kv.key: kv.value for kv in msg.values}
     fields: dict[str, Any] = {}
+    defaults = RECORD_DEFAULTS.get(msg.name, {})
     for key, parse in spec.items():
+        if key not in raw and key in defaults:
+            fields[key] = defaults[key]
+            continue
         if key not in raw:
             raise MessageError(f"{msg.name} record misses {key}")
         try:

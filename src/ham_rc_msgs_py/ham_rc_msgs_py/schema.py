@@ -108,6 +108,15 @@ SCHEMA: tuple[Param, ...] = (
     _P("input_limit", "float[]", [500.0, 500.0],
        "saturation |ū_j| ≤ limit_j of the feed-forward torque [N m]", owner="plant", length=2,
        lower=0.0, lower_open=True),
+    _P("sensor.position_noise", "float", 0.0, "published q: standard deviation of the Gaussian "
+       "measurement noise added to each joint angle (0 = none) [rad]", owner="plant", lower=0.0),
+    _P("sensor.velocity_noise", "float", 0.0, "published q̇: standard deviation of the Gaussian "
+       "measurement noise added to each joint velocity (0 = none) [rad/s]", owner="plant",
+       lower=0.0),
+    _P("sensor.encoder_resolution", "float", 0.0, "published q: quantised to this step, after the "
+       "noise, as an encoder does (0 = none) [rad]", owner="plant", lower=0.0),
+    _P("sensor.seed", "int", 0, "seed of the measurement noise: sample n's noise depends on "
+       "(seed, n) only", owner="plant", lower=0),
     _P("input_policy", "str", "clip", "feed-forward beyond input_limit: clip (saturate) or "
        "refuse (play ū = 0 for that period)", owner="plant", choices=("clip", "refuse")),
     _P("checkpoint_path", "str", "", "learner: file its memory is saved to after every update "
@@ -133,6 +142,21 @@ SCHEMA: tuple[Param, ...] = (
        owner="supervisor", lower=0.0, lower_open=True, upper=0.999, read_only=False),
     _P("max_backoffs", "int", 3, "safeguarded rule: consecutive back-offs before freezing",
        owner="supervisor", lower=0, read_only=False),
+    _P("perturbation", "str", "paper", "paper: ε as given; bounded: ε chosen per update so that "
+       "max|ε R ∂Γ/∂y| equals perturbation_amplitude", owner="supervisor",
+       choices=("paper", "bounded"), read_only=False),
+    _P("perturbation_amplitude", "float[]", [5.0], "bounded perturbation: peak torque, one for "
+       "all joints or one per joint [N m]", owner="supervisor", lower=0.0, lower_open=True,
+       read_only=False),
+    _P("step_size", "str", "fixed", "fixed: K(i) (the paper); measured: a trial period, then the "
+       "base at the exact line-search minimum it measures", owner="supervisor",
+       choices=("fixed", "measured"), read_only=False),
+    _P("direction", "str", "steepest", "measured step: steepest (−∇Γ) or conjugate (PR+ over the "
+       "past line steps)", owner="supervisor", choices=("steepest", "conjugate"),
+       read_only=False),
+    _P("min_improvement", "float", 0.0, "freeze once an accepted base lowers the cost by less "
+       "than this fraction of the last accepted cost (0 = never: the paper)", owner="supervisor",
+       lower=0.0, upper=0.99, read_only=False),
     _P("state_path", "str", "", "file the procedure's state is saved to after every event and "
        "restored from at start ('' = none)", owner="supervisor"),
     _P("autostart", "bool", True, "start the experiment as soon as the node is up (else call "

@@ -7,6 +7,7 @@ from typing import Any
 from ham_rc_msgs_py.params import rest_samples
 from ham_rc_plant.models.paper_two_link import ArmParameters, ClosedLoopArm, PDPreFeedback
 from ham_rc_plant.player import PeriodPlayer
+from ham_rc_plant.sensors import SensorModel
 from ham_rc_plant.simulator import SampledPlant
 
 __all__ = ["closed_loop_from_parameters", "plant_from_parameters", "player_from_parameters"]
@@ -22,11 +23,16 @@ def closed_loop_from_parameters(values: dict[str, Any]) -> ClosedLoopArm:
 
 def plant_from_parameters(values: dict[str, Any]) -> SampledPlant:
     """Return a fresh sampled plant at Step 0 (rest at ``initial_position``)."""
+    system = closed_loop_from_parameters(values)
+    sensor = SensorModel(
+        system.n_joints,
+        values["sensor.position_noise"],
+        values["sensor.velocity_noise"],
+        values["sensor.encoder_resolution"],
+        values["sensor.seed"],
+    )
     return SampledPlant(
-        closed_loop_from_parameters(values),
-        values["rate_hz"],
-        tuple(values["initial_position"]),
-        values["substeps"],
+        system, values["rate_hz"], tuple(values["initial_position"]), values["substeps"], sensor
     )
 
 

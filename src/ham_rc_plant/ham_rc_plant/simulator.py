@@ -6,6 +6,11 @@ starts at sample ``s`` therefore has its sample ``k`` at ``t0 + k / rate`` with 
 and its output buffer holds ``q`` at samples ``s, …, s + N − 1`` (``N = L · rate``) while
 ``ū_0, …, ū_{N−1}`` are applied. The PD pre-feedback is evaluated inside every RK4 stage by the
 model: it is the continuous inner loop of the paper's Fig. 3, not a sampled controller.
+
+What the plant publishes (:meth:`SampledPlant.sample`) and what :meth:`SampledPlant.run` returns
+are *measured* values: the state through the plant's :class:`~ham_rc_plant.sensors.SensorModel`
+(noise and quantisation; none by default). :attr:`position`, :attr:`velocity` and :meth:`norm`
+(the rest rule) are the plant's own state.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ham_rc_plant.models.base import ClosedLoopModel
+from ham_rc_plant.sensors import SensorModel
 
 __all__ = ["PlantSample", "SampledPlant"]
 
@@ -39,6 +45,7 @@ class SampledPlant:
     :param rate_hz: sample rate (1 kHz in every config).
     :param q0: initial joint angles; the arm starts at rest (``q̇ = 0``).
     :param substeps: RK4 steps per sample (the input is held over all of them).
+    :param sensor: what the published samples add to the state (None: nothing).
     """
 
     def __init__(
@@ -47,6 +54,7 @@ class SampledPlant:
         rate_hz: float,
         q0: Sequence[float] | None = None,
         substeps: int = 1,
+        sensor: SensorModel | None = None,
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz must be a positive finite number, got {rate_hz!r}")
@@ -64,6 +72,7 @@ class SampledPlant:
         self.index = 0
         self._x = system.rest_state(q0)
         self._zero = (0.0,) * n
+        self.sensor = sensor if sensor is not None and sensor.active else None
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -102,10 +111,21 @@ class SampledPlant:
         """
         return self.system.rest_norm(self._x)
 
+    def measured(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Return the measured (q, q̇) of the current sample (the state if there is no sensor)."""
+        if self.sensor is None:
+            return self.position, self.velocity
+        return self.sensor.measure(self.index, self.position, self.velocity)
+
+    def measured_position(self) -> tuple[float, ...]:
+        """Return the measured q of the current sample: what the learner receives."""
+        return self.position if self.sensor is None else self.measured()[0]
+
     def sample(self, ubar: Sequence[float] | None = None) -> PlantSample:
-        """Return the current sample with the torque that ``ū`` produces now."""
+        """Return the current (published) sample with the torque that ``ū`` produces now."""
         u = self._zero if ubar is None else ubar
-        return PlantSample(self.index, self.time, self.position, self.velocity, self.torque(u))
+        position, velocity = self.measured()
+        return PlantSample(self.index, self.time, position, velocity, self.torque(u))
 
     # -- integration ---------------------------------------------------------------------
     def step(self, ubar: Sequence[float]) -> None:
@@ -116,8 +136,8 @@ class SampledPlant:
     def run(self, ubar: np.ndarray) -> np.ndarray:
         """Play the feed-forward samples ``ubar`` (shape ``(N, n)``) and return the outputs.
 
-        Row ``k`` of the result is ``q`` at sample ``k`` of the run, i.e. *before* ``ū_k`` is
-        applied; after the call the plant sits at sample ``N`` of the run (``t0 + L``).
+        Row ``k`` of the result is the measured ``q`` at sample ``k`` of the run, i.e. *before*
+        ``ū_k`` is applied; after the call the plant sits at sample ``N`` of the run (``t0 + L``).
         """
         u = np.asarray(ubar, dtype=float)
         if u.ndim != 2 or u.shape[1] != self.n_joints:
@@ -126,7 +146,7 @@ class SampledPlant:
             raise ValueError("ubar contains non-finite values")
         y = np.empty_like(u)
         for k, row in enumerate(u.tolist()):
-            y[k] = self.position
+            y[k] = self.measured_position()
             self.step(row)
         return y
 

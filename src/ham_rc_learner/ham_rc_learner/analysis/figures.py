@@ -25,6 +25,7 @@ _PHASE_STYLE = {  # marker, colour, label
     Phase.BASE: ("o", "C0", "base"),
     Phase.PERTURBED: ("x", "0.6", "perturbed"),
     Phase.FROZEN: ("s", "C2", "frozen (replay)"),
+    Phase.TRIAL: ("+", "C1", "trial (measured step)"),
 }
 
 
@@ -69,11 +70,7 @@ def write_figures(result: AnalysisResult, out: Path, late_period: int | None) ->
 
 
 def _default_late(result: AnalysisResult) -> int | None:
-    judged = [
-        p.period
-        for p in result.periods
-        if p.phase is not Phase.PERTURBED and p.period in result.outputs
-    ]
+    judged = [p.period for p in result.periods if p.phase.judged and p.period in result.outputs]
     return judged[-1] if judged else (max(result.outputs) if result.outputs else None)
 
 
@@ -89,7 +86,7 @@ def _mark_freeze(ax, result: AnalysisResult) -> None:
 
 
 def _by_phase(ax, rows: Sequence[PeriodReport], value, result: AnalysisResult) -> None:
-    judged = [r for r in rows if r.phase is not Phase.PERTURBED and value(r) is not None]
+    judged = [r for r in rows if r.phase.judged and value(r) is not None]
     ax.plot([r.period for r in judged], [value(r) for r in judged], color="C0", lw=0.8, alpha=0.6)
     for phase, (marker, colour, label) in _PHASE_STYLE.items():
         sel = [r for r in rows if r.phase is phase and value(r) is not None]

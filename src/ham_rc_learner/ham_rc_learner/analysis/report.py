@@ -69,7 +69,7 @@ def summary_markdown(result: AnalysisResult) -> str:
     rows = result.reports
     s = summarize(rows, result.frozen_at)
     count = {ph: sum(1 for r in rows if r.phase is ph) for ph in Phase}
-    judged = [r for r in rows if r.phase is not Phase.PERTURBED and r.cost is not None]
+    judged = [r for r in rows if r.phase.judged and r.cost is not None]
     max_periods = {f["max_periods"] for f in bag.reports.values()}
     clock = {True: "sim time", False: "real time", None: "unknown"}[result.sim_time]
     lines = [
@@ -79,7 +79,9 @@ def summary_markdown(result: AnalysisResult) -> str:
         f"config from custom data `{KEY_CONFIG_YAML}`: L = {config.period_s:g} s, "
         f"{config.rate_hz:g} Hz, N = {config.n_samples} samples per period.",
         f"- **Periods**: {len(rows)} with a row in `periods.csv` ({count[Phase.BASE]} base, "
-        f"{count[Phase.PERTURBED]} perturbed, {count[Phase.FROZEN]} frozen)"
+        f"{count[Phase.PERTURBED]} perturbed, "
+        + (f"{count[Phase.TRIAL]} trial, " if count[Phase.TRIAL] else "")
+        + f"{count[Phase.FROZEN]} frozen)"
         + (f" of max_periods {max(max_periods)}" if max_periods else "")
         + ".",
     ]

@@ -13,7 +13,14 @@ from typing import Any
 import numpy as np
 
 from ham_rc_learner.core.laws import OptimalCost, ReversalCost, TrackingCost
-from ham_rc_learner.core.procedure import FreezeReplay, ProcedureSettings, StopRule
+from ham_rc_learner.core.plans import (
+    Direction,
+    FreezeReplay,
+    Perturbation,
+    ProcedureSettings,
+    StepSize,
+    StopRule,
+)
 from ham_rc_learner.core.references import (
     sample_times,
     tracking_reference,
@@ -75,6 +82,15 @@ class ExperimentConfig:
         v = self.values
         n = samples_per_period(v["period_s"], v["rate_hz"])
         object.__setattr__(self, "n_samples", n)
+        joints = len(v["joint_names"])
+        amplitude = v["perturbation_amplitude"]
+        if len(amplitude) not in (1, joints):
+            raise ConfigError(
+                f"perturbation_amplitude: needs 1 value or one per joint ({joints}), "
+                f"got {len(amplitude)}"
+            )
+        if v["direction"] == "conjugate" and v["step_size"] != "measured":
+            raise ConfigError("direction: conjugate needs step_size: measured (a line search)")
         if v["mode"] == "optimal":
             times, poses = v["optimal.via_times_s"], v["optimal.via_poses"]
             if not times:
@@ -149,6 +165,11 @@ class ExperimentConfig:
             freeze_replay=FreezeReplay(v["freeze_replay"]),
             backoff_factor=v["backoff_factor"],
             max_backoffs=v["max_backoffs"],
+            perturbation=Perturbation(v["perturbation"]),
+            perturbation_amplitude=tuple(v["perturbation_amplitude"]),
+            step_size=StepSize(v["step_size"]),
+            direction=Direction(v["direction"]),
+            min_improvement=v["min_improvement"],
         )
 
     def plant(self) -> SampledPlant:

@@ -1,6 +1,6 @@
 """Costs (26), (28), time reversal R and the reversal-based learning laws (27) and §4.2.
 
-Signals are arrays of shape ``(N, 2)`` on the period grid ``t_k = k / rate``; the L2 inner
+Signals are arrays of shape ``(N, n)`` on the period grid ``t_k = k / rate``; the L2 inner
 product is ``⟨a, b⟩ = Σ_k a_k · b_k / rate``. Time reversal on that grid is the flip
 ``R(s)_k = s_{N−1−k}``: the input-to-output map of a sampled linear system is a block-Toeplitz
 matrix G, and ``R G R = Gᵀ`` whenever the Markov parameters are symmetric (variational
@@ -13,11 +13,16 @@ Both laws are one ε-scaled scheme (ε = 1 is the paper):
 
 where y and y' are the outputs of the base and the perturbed period. With ∂Γ/∂y = y − y_d and
 k_u = 0 this is (27); with the gradient of (28) it is the law of §4.2.
+
+Signals may have any number n of joints (shape ``(N, n)``). :func:`bounded_epsilon` picks ε so
+that the perturbation ε R(∂Γ/∂y) peaks at a given torque (one amplitude for all joints or one per
+joint); the update stays the ε-scaled steepest-descent step above.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +31,7 @@ __all__ = [
     "OptimalCost",
     "ReversalCost",
     "TrackingCost",
+    "bounded_epsilon",
     "inner",
     "perturbed_input",
     "reverse",
@@ -61,6 +67,10 @@ class ReversalCost(ABC):
     def output_gradient(self, y: np.ndarray) -> np.ndarray:
         """Return ∂Γ/∂y as a signal (the Riesz representer of the derivative in y)."""
 
+    @abstractmethod
+    def curvature(self, dy: np.ndarray, du: np.ndarray) -> float:
+        """Return ½ d²Γ[(dy, du), (dy, du)]: Γ(y + t dy, u + t du) has t² coefficient this."""
+
 
 @dataclass
 class TrackingCost(ReversalCost):
@@ -75,6 +85,9 @@ class TrackingCost(ReversalCost):
 
     def output_gradient(self, y: np.ndarray) -> np.ndarray:
         return np.asarray(y) - self.reference
+
+    def curvature(self, dy: np.ndarray, du: np.ndarray) -> float:
+        return 0.5 * inner(dy, dy, self.rate_hz)
 
 
 @dataclass
@@ -113,6 +126,33 @@ class OptimalCost(ReversalCost):
         return self.k_d * self.window[:, None] * (y - self.reference) + 2.0 * self.k_t * (
             y - reverse(y)
         )
+
+    def curvature(self, dy: np.ndarray, du: np.ndarray) -> float:
+        dy = np.asarray(dy)
+        s = dy - reverse(dy)
+        du = np.asarray(du)
+        return 0.5 * (
+            self.k_d * inner(self.window[:, None] * dy, dy, self.rate_hz)
+            + self.k_t * inner(s, s, self.rate_hz)
+            + self.k_u * inner(du, du, self.rate_hz)
+        )
+
+
+def bounded_epsilon(gradient: np.ndarray, amplitude: Sequence[float], fallback: float) -> float:
+    """Return the ε for which ``max_t |ε R(∂Γ/∂y)_j| ≤ A_j`` on every joint j, with equality on one.
+
+    ``amplitude`` holds one torque A [N m] for all joints or one per joint. One ε for all joints
+    keeps the update an exact steepest-descent step on Γ: with a per-joint ε_j the reversed
+    response would be ``Gᵀ E ∂Γ/∂y`` (E = diag ε_j), the gradient of a reweighted cost, not of Γ.
+    A gradient that is zero everywhere carries no direction; ``fallback`` is returned then.
+    """
+    g = np.asarray(gradient, dtype=float)
+    peak = np.max(np.abs(g), axis=0) if g.size else np.zeros(0)
+    amp = np.broadcast_to(np.asarray(amplitude, dtype=float), peak.shape)
+    active = peak > 0.0
+    if not np.any(active):
+        return float(fallback)
+    return float(np.min(amp[active] / peak[active]))
 
 
 def perturbed_input(cost: ReversalCost, u: np.ndarray, y: np.ndarray, epsilon: float) -> np.ndarray:

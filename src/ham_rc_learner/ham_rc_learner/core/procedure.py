@@ -24,22 +24,42 @@ The stop rule (eq. 10) compares successive *base* periods. Two rules are availab
 
 What is replayed after a freeze is ``freeze_replay``: ``stopped`` is the paper's literal
 ū(i_stp), the input of the period that triggered the stop; ``best`` is the last accepted one.
+
+Beyond the paper (the paper's behaviour is the default of every setting):
+
+* ``perturbation: bounded``: plans carry a torque amplitude and the learner picks ε per update
+  so that the perturbation peaks at it (:func:`~ham_rc_learner.core.laws.bounded_epsilon`);
+* ``step_size: measured``: base → perturbed → *trial* → base. The trial plays ``ū + α p`` along
+  a descent direction p; the learner measures the exact line-search factor t* from the base and
+  trial outputs (:func:`~ham_rc_learner.core.line_search.line_step`) and reports it with the
+  trial's cost; the next base plays ``ū + t* α p`` and is judged by the stop rule as any base.
+  The first trial step is K(1); each later one is the last accepted step t* α. A trial that
+  measures no descent (t* ≤ 0 or no curvature) restarts a conjugate direction along −∇Γ once,
+  and is otherwise treated as a rejected base (back-off or freeze);
+* ``direction: conjugate`` (with ``measured``): PR+ conjugate directions over the accepted line
+  steps (:func:`~ham_rc_learner.core.line_search.conjugate_direction`);
+* ``min_improvement`` > 0: a base that lowers the cost by less than this fraction of the last
+  accepted cost is accepted and learning freezes on it (perturbed periods disturb the task; once
+  a step gains less than that, they no longer pay).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
-from typing import Any
+from dataclasses import dataclass, replace
+from typing import Any, NamedTuple
 
 from ham_rc_learner.core.plans import (
     Action,
+    Direction,
     FreezeReplay,
     PeriodPlan,
     PeriodReport,
     PeriodResult,
+    Perturbation,
     Phase,
     ProcedureSettings,
+    StepSize,
     StopRule,
 )
 from ham_rc_msgs_py.errors import HamRcError
@@ -68,13 +88,26 @@ class _Accepted:
     period: int
     cost: float
     perturbed: int | None = None
+    line: bool = False  # reached by a measured line step (a conjugate direction may follow)
+
+
+class _Next(NamedTuple):
+    """What the next plan does (gain None: K(i) of the schedule)."""
+
+    phase: Phase
+    action: Action
+    base: int | None
+    perturbed: int | None
+    trial: int | None = None
+    conjugate: bool = False
+    gain: float | None = None
 
 
 class RepetitiveProcedure:
     """Step 0 / i(a) / i(b) of §3.1 driven by events; see the module docstring."""
 
     _accepted: _Accepted | None  # the last accepted base period and its cost
-    _next: tuple[Phase, Action, int | None, int | None] | None  # what the next plan does
+    _next: _Next | None  # what the next plan does
     _last_cost: float  # the cost of the last complete period
 
     def __init__(self, settings: ProcedureSettings) -> None:
@@ -100,11 +133,7 @@ class RepetitiveProcedure:
         s = self.settings
         acc = self._accepted
         return {
-            "settings": {
-                **asdict(s),
-                "stop_rule": s.stop_rule.value,
-                "freeze_replay": s.freeze_replay.value,
-            },
+            "settings": s.to_dict(),
             "current": None if self.current is None else self.current.to_dict(),
             "finished": self.finished,
             "stopped": self.stopped,
@@ -118,14 +147,15 @@ class RepetitiveProcedure:
             "rests": [[p, t0, dt] for p, (t0, dt) in self._rests.items()],
             "pending_reports": [r.to_list() for r in self._reports],
             "history": [r.to_list() for r in self.history],
-            "accepted": None if acc is None else [acc.period, acc.cost, acc.perturbed],
+            "accepted": None if acc is None else [acc.period, acc.cost, acc.perturbed, acc.line],
+            "step": self._step,
             "updates": self._updates,
             "gain_scale": self._gain_scale,
             "backoffs": self._backoffs,
             "last_cost": None if math.isnan(self._last_cost) else self._last_cost,
             "next": None
             if self._next is None
-            else [self._next[0].value, self._next[1].value, self._next[2], self._next[3]],
+            else [self._next.phase.value, self._next.action.value, *self._next[2:]],
         }
 
     @classmethod
@@ -145,12 +175,17 @@ class RepetitiveProcedure:
         proc._reports = [PeriodReport.from_list(r) for r in d["pending_reports"]]
         proc.history = [PeriodReport.from_list(r) for r in d["history"]]
         acc = d["accepted"]
-        proc._accepted = None if acc is None else _Accepted(int(acc[0]), float(acc[1]), acc[2])
+        proc._accepted = (
+            None
+            if acc is None
+            else _Accepted(int(acc[0]), float(acc[1]), acc[2], bool(acc[3]) if len(acc) > 3 else False)
+        )
+        proc._step = None if d.get("step") is None else float(d["step"])
         proc._updates, proc._backoffs = int(d["updates"]), int(d["backoffs"])
         proc._gain_scale = float(d["gain_scale"])
         proc._last_cost = math.nan if d["last_cost"] is None else float(d["last_cost"])
         nxt = d["next"]
-        proc._next = None if nxt is None else (Phase(nxt[0]), Action(nxt[1]), nxt[2], nxt[3])
+        proc._next = None if nxt is None else _Next(Phase(nxt[0]), Action(nxt[1]), *nxt[2:])
         return proc
 
     # -- tuning ----------------------------------------------------------------------------
@@ -210,11 +245,8 @@ class RepetitiveProcedure:
                 self._costs[cur.period] = None
                 self._phases[cur.period] = cur.phase
         base = self._accepted.period if self._accepted is not None else None
-        self._next = (
-            Phase.FROZEN,
-            Action.REPLAY if base is not None else Action.INITIAL,
-            base,
-            None,
+        self._next = _Next(
+            Phase.FROZEN, Action.REPLAY if base is not None else Action.INITIAL, base, None
         )
         self._requests.clear()
         self.frozen_at = self.current.period if self.current is not None else None
@@ -250,10 +282,19 @@ class RepetitiveProcedure:
         if result.complete:
             assert result.cost is not None  # checked above
             self._last_cost = result.cost
-            self._judge(plan, result.cost)
+            self._judge(plan, result.cost, result.step)
         else:
             # An incomplete period teaches nothing: the same step is repeated.
-            self._next = (plan.phase, plan.action, plan.base, plan.perturbed)
+            measured = plan.action in (Action.TRIAL, Action.LINE)
+            self._next = _Next(
+                plan.phase,
+                plan.action,
+                plan.base,
+                plan.perturbed,
+                plan.trial,
+                plan.conjugate,
+                plan.gain if measured else None,
+            )
         if plan.period >= self.settings.max_periods:
             self.finished = True
             return None
@@ -281,6 +322,7 @@ class RepetitiveProcedure:
         self._backoffs = 0
         self._last_cost = math.nan
         self._next = None
+        self._step: float | None = None  # the last accepted measured step t* α
 
     def _collect(self, period: int) -> None:
         if period in self._costs and period in self._rests:
@@ -294,71 +336,137 @@ class RepetitiveProcedure:
         # The i-th update (i = accepted updates so far + 1) gets K(i) = gain · decay^(i − 1).
         return s.gain * s.gain_decay**self._updates * self._gain_scale
 
-    def _judge(self, plan: PeriodPlan, cost: float) -> None:
+    def _trial_gain(self) -> float:
+        return self._step if self._step is not None else self._gain()
+
+    def _judge(self, plan: PeriodPlan, cost: float, step: float | None = None) -> None:
         """Decide what follows ``plan`` given its cost (Step i(a) and the stop rule (10))."""
         s = self.settings
+        acc = self._accepted
         if plan.phase is Phase.FROZEN:
-            self._next = (Phase.FROZEN, plan.action, plan.base, None)
+            self._next = _Next(Phase.FROZEN, plan.action, plan.base, None)
         elif plan.phase is Phase.PERTURBED:
-            assert self._accepted is not None
-            self._accepted.perturbed = plan.period
-            self._next = (Phase.BASE, Action.UPDATE, self._accepted.period, plan.period)
-        elif self._accepted is None or cost < self._accepted.cost:
-            if self._accepted is not None:
+            assert acc is not None
+            acc.perturbed = plan.period
+            if s.step_size is StepSize.MEASURED:
+                conjugate = s.direction is Direction.CONJUGATE and acc.line
+                self._next = _Next(
+                    Phase.TRIAL,
+                    Action.TRIAL,
+                    acc.period,
+                    plan.period,
+                    None,
+                    conjugate,
+                    self._trial_gain(),
+                )
+            else:
+                self._next = _Next(Phase.BASE, Action.UPDATE, acc.period, plan.period)
+        elif plan.phase is Phase.TRIAL:
+            assert acc is not None
+            if step is not None and math.isfinite(step) and step > 0:
+                self._next = _Next(
+                    Phase.BASE,
+                    Action.LINE,
+                    acc.period,
+                    acc.perturbed,
+                    plan.period,
+                    False,
+                    step * plan.gain,
+                )
+            elif plan.conjugate:  # the conjugate direction does not descend: restart along −∇Γ
+                self._next = _Next(
+                    Phase.TRIAL, Action.TRIAL, acc.period, acc.perturbed, None, False, plan.gain
+                )
+            else:  # no descent measured along −∇Γ: as a rejected base
+                self._reject(plan)
+        elif acc is None or cost < acc.cost:
+            if acc is not None:
                 self._updates += 1
-            self._accepted = _Accepted(plan.period, cost)
+            line = plan.action is Action.LINE
+            if line:
+                self._step = plan.gain
+            converged = acc is not None and cost > (1.0 - s.min_improvement) * acc.cost
+            self._accepted = _Accepted(plan.period, cost, line=line)
             self._backoffs = 0
-            self._next = (Phase.PERTURBED, Action.PERTURB, plan.period, None)
-        elif s.stop_rule is StopRule.SAFEGUARDED and self._backoffs < s.max_backoffs:
+            if converged and s.min_improvement > 0:  # accepted, but learning no longer pays
+                self.frozen_at = plan.period
+                self._next = _Next(Phase.FROZEN, Action.REPLAY, plan.period, None)
+            else:
+                self._next = _Next(Phase.PERTURBED, Action.PERTURB, plan.period, None)
+        else:
+            self._reject(plan)
+
+    def _reject(self, plan: PeriodPlan) -> None:
+        """A base did not lower the cost (or a trial measured no descent): back off or freeze."""
+        s = self.settings
+        acc = self._accepted
+        assert acc is not None
+        if s.stop_rule is StopRule.SAFEGUARDED and self._backoffs < s.max_backoffs:
             self._backoffs += 1
-            self._gain_scale *= s.backoff_factor
-            acc = self._accepted
-            self._next = (Phase.BASE, Action.UPDATE, acc.period, acc.perturbed)
+            if s.step_size is StepSize.MEASURED:  # a shorter trial along −∇Γ, same gradient
+                self._step = self._trial_gain() * s.backoff_factor
+                self._next = _Next(
+                    Phase.TRIAL, Action.TRIAL, acc.period, acc.perturbed, None, False, self._step
+                )
+            else:
+                self._gain_scale *= s.backoff_factor
+                self._next = _Next(Phase.BASE, Action.UPDATE, acc.period, acc.perturbed)
         else:
             self.frozen_at = plan.period
-            replay = (
-                plan.period if s.freeze_replay is FreezeReplay.STOPPED else self._accepted.period
-            )
-            self._next = (Phase.FROZEN, Action.REPLAY, replay, None)
+            stopped = s.freeze_replay is FreezeReplay.STOPPED and plan.phase is Phase.BASE
+            replay = plan.period if stopped else acc.period
+            self._next = _Next(Phase.FROZEN, Action.REPLAY, replay, None)
 
     def _apply_requests(self, last: PeriodPlan) -> None:
         for request in self._requests:
             if request == "reset":
                 self._reset_learning()
                 self.frozen_at = None
-                self._next = (Phase.BASE, Action.INITIAL, None, None)
+                self._next = _Next(Phase.BASE, Action.INITIAL, None, None)
             elif (
                 request == "freeze" and self._next is not None and self._next[0] is not Phase.FROZEN
             ):
                 base = self._accepted.period if self._accepted is not None else None
                 action = Action.REPLAY if base is not None else Action.INITIAL
                 self.frozen_at = last.period
-                self._next = (Phase.FROZEN, action, base, None)
+                self._next = _Next(Phase.FROZEN, action, base, None)
             elif request == "unfreeze" and self._next is not None and self._next[0] is Phase.FROZEN:
                 # The replayed input, just measured, becomes the accepted base.
                 self.frozen_at = None
                 self._accepted = _Accepted(last.period, self._last_cost)
                 self._backoffs = 0
                 self._gain_scale = 1.0
-                self._next = (Phase.PERTURBED, Action.PERTURB, last.period, None)
+                self._step = None
+                self._next = _Next(Phase.PERTURBED, Action.PERTURB, last.period, None)
         self._requests.clear()
 
     def _issue_next(self) -> PeriodPlan:
         last = self.current
         assert last is not None and self._next is not None
         self._apply_requests(last)
-        phase, action, base, perturbed = self._next
+        nxt = self._next
+        if nxt.gain is not None:
+            gain = nxt.gain
+        else:
+            gain = self._gain() if nxt.action is Action.UPDATE else 0.0
         plan = PeriodPlan(
             period=last.period + 1,
-            phase=phase,
-            action=action,
-            base=base,
-            perturbed=perturbed,
-            gain=self._gain() if action is Action.UPDATE else 0.0,
+            phase=nxt.phase,
+            action=nxt.action,
+            base=nxt.base,
+            perturbed=nxt.perturbed,
+            gain=gain,
             epsilon=self.settings.epsilon,
             error_bound=self.settings.error_bound,
+            trial=nxt.trial,
+            amplitude=self._amplitude() if nxt.action is Action.PERTURB else (),
+            conjugate=nxt.conjugate,
         )
         return self._issue(plan)
+
+    def _amplitude(self) -> tuple[float, ...]:
+        s = self.settings
+        return s.perturbation_amplitude if s.perturbation is Perturbation.BOUNDED else ()
 
     def _initial_plan(self, period: int) -> PeriodPlan:
         return PeriodPlan(

@@ -61,7 +61,7 @@ def summarize(
     reports: Sequence[PeriodReport], frozen_at: int | None, **extra: Any
 ) -> dict[str, Any]:
     """Return the summary of an experiment: first and last base-or-frozen cost, freeze, count."""
-    judged = [r for r in reports if r.phase is not Phase.PERTURBED and r.cost is not None]
+    judged = [r for r in reports if r.phase.judged and r.cost is not None]
     summary: dict[str, Any] = {
         "initial_cost": judged[0].cost if judged else None,
         "final_cost": judged[-1].cost if judged else None,

@@ -59,6 +59,9 @@ def plan_from_fields(f: dict[str, Any]) -> PeriodPlan:
         gain=f["gain"],
         epsilon=f["epsilon"],
         error_bound=f["error_bound"],
+        trial=f["trial"],
+        amplitude=tuple(f["amplitude"]),
+        conjugate=f["conjugate"],
     )
 
 
@@ -71,7 +74,9 @@ class LearnerNode(Node):
         values = validate_parameters(declare_schema_parameters(self, params), params)
         self.add_on_set_parameters_callback(schema_validator(params))
         self.config = ExperimentConfig(values)
-        self.learner = ReversalLearner(self.config.cost(), self.config.n_samples)
+        self.learner = ReversalLearner(
+            self.config.cost(), self.config.n_samples, joints=len(values["joint_names"])
+        )
         self.buffer = PeriodBuffer(self.config.n_samples)
         self.rate_hz = self.config.rate_hz
         self.epoch_ns: int | None = None
@@ -169,6 +174,8 @@ class LearnerNode(Node):
                         "cost": cost,
                         "complete": out.y is not None,
                         "samples": out.received,
+                        "step": self.learner.line_step(out.period) if out.y is not None else None,
+                        "epsilon": self.learner.epsilons.get(out.period),
                     },
                 )
             )

@@ -55,6 +55,11 @@ SETTINGS_PARAMETERS = (
     "freeze_replay",
     "backoff_factor",
     "max_backoffs",
+    "perturbation",
+    "perturbation_amplitude",
+    "step_size",
+    "direction",
+    "min_improvement",
 )
 
 
@@ -156,6 +161,9 @@ class SupervisorNode(Node):
                     "gain": plan.gain,
                     "epsilon": plan.epsilon,
                     "error_bound": plan.error_bound,
+                    "trial": plan.trial,
+                    "amplitude": list(plan.amplitude),
+                    "conjugate": plan.conjugate,
                 },
             )
         )
@@ -164,7 +172,7 @@ class SupervisorNode(Node):
         try:
             _, f = record_from_msg(msg)
             plan = self.procedure.on_period_result(
-                PeriodResult(f["period"], f["cost"], f["complete"])
+                PeriodResult(f["period"], f["cost"], f["complete"], f["step"])
             )
         except (MessageError, ProcedureError) as exc:
             self.get_logger().warning(f"result ignored: {exc}")
