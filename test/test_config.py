@@ -13,7 +13,9 @@ from ham_rc_msgs_py.params import SCHEMA
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 
 
-@pytest.mark.parametrize("name", ["tracking.yaml", "optimal.yaml"])
+@pytest.mark.parametrize(
+    "name", ["tracking.yaml", "optimal.yaml", "tracking_fast.yaml", "optimal_fast.yaml"]
+)
 def test_shipped_configs_load(name: str) -> None:
     config = load_config(CONFIG_DIR / name)
     assert config.n_samples == 4000 and config.period_s == 4.0
@@ -64,6 +66,12 @@ _DELETE = object()
         ("plant", "kp", [100.0, float("nan")], "kp"),
         ("plant", "kd", _DELETE, "kd"),
         ("plant", "gain", 3.0, "gain"),  # a supervisor parameter in the plant's section
+        ("supervisor", "perturbation", "large", "perturbation"),
+        ("supervisor", "perturbation_amplitude", [5.0, 5.0, 5.0], "perturbation_amplitude"),
+        ("supervisor", "perturbation_amplitude", [0.0], "perturbation_amplitude"),
+        ("supervisor", "direction", "conjugate", "direction"),  # needs step_size: measured
+        ("supervisor", "min_improvement", 1.5, "min_improvement"),
+        ("plant", "sensor.position_noise", -1e-3, "sensor.position_noise"),
     ],
 )
 def test_bad_values_rejected_naming_the_key(tmp_path: Path, section, key, value, named) -> None:

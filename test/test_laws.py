@@ -6,7 +6,16 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ham_rc_learner.core.laws import OptimalCost, TrackingCost, inner, perturbed_input, reverse, updated_input
+from ham_rc_learner.core.laws import (
+    OptimalCost,
+    TrackingCost,
+    bounded_epsilon,
+    inner,
+    perturbed_input,
+    reverse,
+    updated_input,
+)
+from ham_rc_learner.core.line_search import line_step
 from ham_rc_learner.core.memory import ReversalLearner
 from ham_rc_learner.core.procedure import (
     PeriodResult,
@@ -138,3 +147,135 @@ def test_reverse_is_an_involution_and_isometry() -> None:
     np.testing.assert_array_equal(reverse(reverse(s)), s)
     assert inner(reverse(s), reverse(s), 1.0) == inner(s, s, 1.0)
     np.testing.assert_array_equal(reverse(s)[0], s[-1])
+
+
+# -- beyond the paper: bounded perturbation, measured line search, conjugate directions ----
+
+
+def measured_learn(cost, g: np.ndarray, periods: int, **settings) -> tuple[np.ndarray, int]:
+    """Run the procedure (measured steps) on y = G u; return the last input and periods run."""
+    procedure = RepetitiveProcedure(
+        ProcedureSettings(error_bound=1.0, max_periods=periods, freeze_replay="best",
+                          step_size="measured", **settings)
+    )
+    learner = ReversalLearner(cost, N)
+    run = plant(g)
+    plan = procedure.start()
+    u = learner.initial_input
+    while plan is not None:
+        u = learner.input_for(plan)
+        value = learner.record(plan.period, run(u))
+        plan = procedure.on_period_result(
+            PeriodResult(plan.period, value, True, learner.line_step(plan.period))
+        )
+    return u, procedure.current.period
+
+
+def tracking_toy(seed: int = 3):
+    g = toy_operator()
+    rng = np.random.default_rng(seed)
+    yd = plant(g)(rng.normal(size=(N, 2))) + 0.05 * rng.normal(size=(N, 2))
+    u_star = np.linalg.lstsq(g, yd.reshape(-1), rcond=None)[0].reshape(N, 2)
+    return g, TrackingCost(yd, RATE), u_star
+
+
+def test_bounded_epsilon_sets_the_peak_perturbation() -> None:
+    rng = np.random.default_rng(7)
+    grad = rng.normal(size=(N, 3)) * [1.0, 4.0, 0.5]  # any number of joints
+    eps = bounded_epsilon(grad, [5.0], fallback=1.0)
+    assert np.max(np.abs(eps * reverse(grad))) == pytest.approx(5.0, rel=1e-12)
+    per_joint = [5.0, 2.0, 5.0]
+    eps = bounded_epsilon(grad, per_joint, fallback=1.0)
+    peaks = np.max(np.abs(eps * grad), axis=0)
+    assert np.all(peaks <= np.asarray(per_joint) * (1 + 1e-12))
+    assert np.any(np.isclose(peaks, per_joint, rtol=1e-12))  # binding on one joint
+    assert bounded_epsilon(np.zeros((N, 2)), [5.0], fallback=0.3) == 0.3
+
+
+def test_curvature_is_the_quadratic_part_of_the_costs() -> None:
+    """Γ(y + t dy, u + t du) = Γ + t·slope + t²·curvature exactly for (26) and (28)."""
+    rng = np.random.default_rng(11)
+    t = np.arange(N) * H
+    costs = [
+        TrackingCost(rng.normal(size=(N, 2)), RATE),
+        OptimalCost(rng.normal(size=(N, 2)), window(t, [1.0], 0.5), RATE, 3.0, 2.0, 0.4),
+    ]
+    for cost in costs:
+        y, dy, u, du = (rng.normal(size=(N, 2)) for _ in range(4))
+        slope = inner(cost.output_gradient(y), dy, RATE) + cost.input_weight * inner(u, du, RATE)
+        for step in (0.5, -2.0):
+            expected = cost.value(y, u) + step * slope + step**2 * cost.curvature(dy, du)
+            assert cost.value(y + step * dy, u + step * du) == pytest.approx(expected, rel=1e-12)
+
+
+def test_line_step_is_the_exact_minimiser_along_a_line_on_a_linear_plant() -> None:
+    g = toy_operator()
+    run = plant(g)
+    rng = np.random.default_rng(13)
+    t = np.arange(N) * H
+    costs = [
+        TrackingCost(rng.normal(size=(N, 2)), RATE),
+        OptimalCost(rng.normal(size=(N, 2)), window(t, [0.0, 1.0, t[-1]], 0.4), RATE, 5.0, 2.0, 0.05),
+    ]
+    for cost in costs:
+        u, p = rng.normal(size=(N, 2)), rng.normal(size=(N, 2))
+        alpha = 0.7
+        step = line_step(cost, u, run(u), u + alpha * p, run(u + alpha * p))
+        # The exact minimiser of φ(s) = Γ(u + s p): φ'(s*) = 0 with φ quadratic.
+        phi = [cost.value(run(u + s * p), u + s * p) for s in (0.0, 1.0, 2.0)]
+        s_star = 0.5 * (3 * phi[0] - 4 * phi[1] + phi[2]) / (phi[0] - 2 * phi[1] + phi[2])
+        assert step * alpha == pytest.approx(s_star, rel=1e-9)
+        best = cost.value(run(u + step * alpha * p), u + step * alpha * p)
+        for s in (0.9, 1.1):
+            other = u + s * step * alpha * p
+            assert best < cost.value(run(other), other)
+
+
+def test_measured_steepest_descent_needs_no_tuned_gain_on_a_linear_plant() -> None:
+    """Exact line searches (Cauchy steps) reach the least-squares optimum from any first gain.
+
+    K = 30/σ_max² makes the paper's law raise the cost at once (it freezes at its first update);
+    the measured step starts its first trial with that K and still converges.
+    """
+    g, cost, u_star = tracking_toy()
+    sigma = np.linalg.norm(g, 2)
+    best = cost.value(plant(g)(u_star), u_star)
+    first = cost.value(np.zeros((N, 2)), 0)
+    fixed = learn(cost, g, gain=30.0 / sigma**2, periods=101)
+    assert cost.value(plant(g)(fixed), fixed) == first  # frozen on ū ≡ 0
+    for gain in (30.0 / sigma**2, 0.01 / sigma**2):
+        u, _ = measured_learn(cost, g, 30_001, gain=gain, perturbation="bounded",
+                              perturbation_amplitude=(2.0,))
+        assert cost.value(plant(g)(u), u) - best <= 1e-6 * first
+
+
+def test_measured_conjugate_directions_are_cgls_on_a_linear_plant() -> None:
+    """PR+ with exact line searches = CG on the normal equations: the optimum within 2N steps."""
+    g, cost, u_star = tracking_toy()
+    best = cost.value(plant(g)(u_star), u_star)
+    first = cost.value(np.zeros((N, 2)), 0)
+    u, _ = measured_learn(cost, g, periods=4 * 2 * N + 1, gain=1.0, direction="conjugate",
+                          perturbation="bounded", perturbation_amplitude=(2.0,))
+    assert cost.value(plant(g)(u), u) - best <= 1e-9 * first
+    # steepest descent with the same exact line searches and periods is far from it
+    u_sd, _ = measured_learn(cost, g, periods=4 * 2 * N + 1, gain=1.0,
+                             perturbation="bounded", perturbation_amplitude=(2.0,))
+    assert cost.value(plant(g)(u_sd), u_sd) - best > 1e3 * (cost.value(plant(g)(u), u) - best)
+
+
+def test_measured_conjugate_directions_reach_the_exact_optimum_of_cost_28() -> None:
+    g = toy_operator()
+    t = np.arange(N) * H
+    centres = [0.0, t[N // 2], t[-1]]
+    f = window(t, centres, delta=0.4)
+    yd = np.zeros((N, 2))
+    yd[np.abs(t - centres[1]) < 0.4] = [0.5, -0.3]
+    cost = OptimalCost(reference=yd, window=f, rate_hz=RATE, k_d=5.0, k_t=2.0, k_u=0.05)
+    p = np.kron(np.eye(N)[::-1], np.eye(2))
+    w = np.kron(np.diag(f), np.eye(2))
+    s = np.eye(2 * N) - p
+    hess = cost.k_d * g.T @ w @ g + cost.k_t * g.T @ s.T @ s @ g + cost.k_u * np.eye(2 * N)
+    u_star = np.linalg.solve(hess, cost.k_d * g.T @ w @ yd.reshape(-1)).reshape(N, 2)
+    u, periods = measured_learn(cost, g, periods=4 * 2 * N + 1, gain=1.0, direction="conjugate",
+                                perturbation="bounded", perturbation_amplitude=(1.0,))
+    np.testing.assert_allclose(u, u_star, atol=1e-5 * np.max(np.abs(u_star)))

@@ -248,3 +248,98 @@ def test_aborted_period_is_reported_without_a_cost() -> None:
     _rest(proc, 2)
     assert [(r.period, r.cost) for r in proc.history] == [(1, 10.0), (2, None)]
     assert proc.frozen_at == 2 and proc.stopped
+# -- measured steps, bounded perturbation, min_improvement ----------------------------------
+
+
+def feed_step(proc: RepetitiveProcedure, cost: float, step: float | None):
+    return proc.on_period_result(PeriodResult(proc.current.period, cost, True, step))
+
+
+def test_measured_step_cycle_base_perturbed_trial_line() -> None:
+    proc = make(step_size="measured", direction="conjugate")
+    proc.start()
+    p = feed(proc, 10.0)
+    assert (p.phase, p.action, p.base) == (Phase.PERTURBED, Action.PERTURB, 1)
+    p = feed(proc, 11.0)
+    assert (p.phase, p.action, p.base, p.perturbed, p.gain, p.conjugate) == (
+        Phase.TRIAL, Action.TRIAL, 1, 2, 2.0, False)  # first trial: K(1), no earlier line
+    p = feed_step(proc, 12.0, 1.5)  # a trial's cost is not judged; t* = 1.5 measured
+    assert (p.phase, p.action, p.base, p.trial, p.gain) == (Phase.BASE, Action.LINE, 1, 3, 3.0)
+    p = feed(proc, 5.0)
+    assert (p.phase, p.action, p.base) == (Phase.PERTURBED, Action.PERTURB, 4)
+    p = feed(proc, 6.0)
+    assert (p.action, p.base, p.perturbed, p.gain, p.conjugate) == (Action.TRIAL, 4, 5, 3.0, True)
+
+
+def test_conjugate_trial_without_descent_restarts_along_the_gradient() -> None:
+    proc = make(step_size="measured", direction="conjugate")
+    proc.start()
+    feed(proc, 10.0, 11.0)
+    feed_step(proc, 12.0, 1.0)
+    feed(proc, 5.0, 6.0)  # base 4 accepted, perturbed 5: now a conjugate trial 6
+    assert proc.current.conjugate
+    p = feed_step(proc, 7.0, -0.2)  # no descent along the conjugate direction
+    assert (p.phase, p.action, p.base, p.perturbed, p.conjugate, p.gain) == (
+        Phase.TRIAL, Action.TRIAL, 4, 5, False, 2.0)
+    p = feed_step(proc, 4.0, None)  # nor along −∇Γ: the paper's rule freezes on the best base
+    assert proc.frozen_at == 7 and (p.phase, p.action, p.base) == (Phase.FROZEN, Action.REPLAY, 4)
+
+
+def test_measured_line_base_that_rises_freezes_or_backs_off() -> None:
+    proc = make(step_size="measured", freeze_replay="stopped")
+    proc.start()
+    feed(proc, 10.0, 11.0)
+    feed_step(proc, 9.0, 2.0)
+    p = feed(proc, 10.5)  # the line base did not lower the cost: paper rule, stopped input
+    assert proc.frozen_at == 4 and (p.phase, p.base) == (Phase.FROZEN, 4)
+
+    proc = make(step_size="measured", stop_rule="safeguarded", backoff_factor=0.25)
+    proc.start()
+    feed(proc, 10.0, 11.0)
+    feed_step(proc, 9.0, 2.0)  # line step 4.0
+    p = feed(proc, 10.5)
+    assert (p.phase, p.action, p.base, p.perturbed, p.gain) == (Phase.TRIAL, Action.TRIAL, 1, 2, 0.5)
+    p = feed_step(proc, 9.5, 0.5)  # retry: shorter trial, then the line base at 0.25
+    assert (p.action, p.gain) == (Action.LINE, 0.25)
+    p = feed(proc, 8.0)
+    assert p.phase is Phase.PERTURBED and proc.frozen_at is None
+
+
+def test_bounded_perturbation_plans_carry_the_amplitude() -> None:
+    proc = make(perturbation="bounded", perturbation_amplitude=[3.0, 1.0])
+    assert proc.start().amplitude == ()
+    p = feed(proc, 10.0)
+    assert (p.action, p.amplitude) == (Action.PERTURB, (3.0, 1.0))
+    p = feed(proc, 11.0)
+    assert (p.action, p.amplitude) == (Action.UPDATE, ())
+    plain = make()
+    plain.start()
+    assert feed(plain, 10.0).amplitude == ()  # the paper: ε from the plan
+
+
+def test_min_improvement_freezes_on_a_small_gain() -> None:
+    proc = make(min_improvement=0.1, freeze_replay="best")
+    proc.start()
+    p = feed(proc, 10.0, 11.0, 8.0, 9.0)  # 20 % lower: learning goes on
+    assert p.phase is Phase.BASE
+    p = feed(proc, 7.5)  # 6 % lower: accepted, and learning freezes on it
+    assert proc.frozen_at == 5 and (p.phase, p.action, p.base) == (Phase.FROZEN, Action.REPLAY, 5)
+
+
+def test_incomplete_trial_repeats_with_the_same_step() -> None:
+    proc = make(step_size="measured")
+    proc.start()
+    feed(proc, 10.0, 11.0)
+    again = proc.on_period_result(PeriodResult(3, None, complete=False))
+    assert (again.period, again.action, again.base, again.perturbed, again.gain) == (
+        4, Action.TRIAL, 1, 2, 2.0)
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [dict(direction="conjugate"), dict(perturbation_amplitude=()),
+     dict(perturbation_amplitude=(1.0, -2.0)), dict(step_size="large"), dict(min_improvement=1.0)],
+)
+def test_bad_new_settings_rejected(bad: dict) -> None:
+    with pytest.raises(ValueError):
+        make(**bad)

@@ -128,6 +128,41 @@ def test_sim_time_run_reproduces_offline_twin(launch):
     assert status['last_report']['period'] == n
 
 
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(150)
+def test_sim_time_run_of_tracking_fast_with_sensor_noise_equals_twin(launch, tmp_path):
+    """Bounded perturbation, measured steps and noisy samples: the ROS run is the twin's."""
+    n = 7  # base, perturbed, trial, line base, perturbed, trial (conjugate), line base
+    tree = yaml.safe_load((REPO / 'config' / 'tracking_fast.yaml').read_text())
+    tree['plant']['ros__parameters'].update({'sensor': {'position_noise': 1e-4,
+                                                         'velocity_noise': 1e-4, 'seed': 3}})
+    tree['supervisor']['ros__parameters']['max_periods'] = n
+    params = tmp_path / 'tracking_fast_noisy.yaml'
+    params.write_text(yaml.safe_dump(tree, allow_unicode=True))
+    twin = simulate(load_config(params), keep_signals=False)
+    assert [r.phase.value for r in twin.reports] == [
+        'base', 'perturbed', 'trial', 'base', 'perturbed', 'trial', 'base']
+
+    with StackListener(procs=launch.procs) as ros:
+        for exe in ('plant', 'learner', 'supervisor'):
+            launch(exe, params_file=params)
+        ros.wait(lambda: len(ros.reports) >= n, STARTUP_S + n * PERIOD_WALL_S, f'{n} reports')
+        ros.wait_state('finished')
+        reports = dict(ros.reports)
+        assert not ros.bad_records
+        assert_alone(ros)
+    table = '\n'.join(f'{p:3d} {r}' for p, r in sorted(reports.items()))
+    assert sorted(reports) == list(range(1, n + 1)), table
+    for r in twin.reports:
+        got = reports[r.period]
+        where = f'period {r.period} (twin {r}):\n{table}'
+        assert got['phase'] == r.phase.value, where
+        assert rel_diff(got['cost'], r.cost) <= 1e-9, where
+        assert got['excess_time_s'] == pytest.approx(r.excess_time_s, abs=1e-9), where
+        assert got['t0_s'] == pytest.approx(r.t0_s, abs=1e-9), where
+
+
 # ------------------------------------------------------------------------------------------
 # 2. parameters through the parameter services, from this (another) process
 

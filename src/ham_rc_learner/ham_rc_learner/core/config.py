@@ -83,13 +83,13 @@ class ExperimentConfig:
         n = samples_per_period(v["period_s"], v["rate_hz"])
         object.__setattr__(self, "n_samples", n)
         joints = len(v["joint_names"])
-        amplitude = v["perturbation_amplitude"]
-        if len(amplitude) not in (1, joints):
+        amplitude = v.get("perturbation_amplitude", [])  # a supervisor's parameter
+        if amplitude and len(amplitude) not in (1, joints):
             raise ConfigError(
                 f"perturbation_amplitude: needs 1 value or one per joint ({joints}), "
                 f"got {len(amplitude)}"
             )
-        if v["direction"] == "conjugate" and v["step_size"] != "measured":
+        if v.get("direction") == "conjugate" and v.get("step_size") != "measured":
             raise ConfigError("direction: conjugate needs step_size: measured (a line search)")
         if v["mode"] == "optimal":
             times, poses = v["optimal.via_times_s"], v["optimal.via_poses"]
