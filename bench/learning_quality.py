@@ -16,6 +16,18 @@ same Δt / t0 bookkeeping. Compared, over ``--periods`` periods (default 120):
 5. ``Arimoto PD, lead 0``: the same gains without the one-sample shift, with and without the
    freeze.
 
+6. issue 12's methods side by side at sensor noise σ ∈ ``--noise`` (rad on q and rad/s on q̇,
+   the plant's ``sensor.*``; 0 = none): the paper's law; bounded perturbation (5 N m, fixed K);
+   bounded + measured step (steepest); bounded + measured + conjugate (``tracking_fast.yaml``;
+   the measured ones freeze once a step gains < 5 %, ``min_improvement``);
+   Arimoto PD with the grid's gains. Figures: periods to 10×/…/10,000× (measured cost), the final
+   measured cost and the *true* cost of the final input (played from rest by a noise-free plant),
+   Δt∞ (max over the last 10 periods), the peak perturbation torque and the peak |ū|. For the
+   optimal task (``optimal.yaml``'s cost) the reversal methods' gap to the model-based optimum
+   (``--optimum``, by ``bench/optimality_gap.py``), the paper's law with ``optimal.yaml``'s raised
+   limits, the others with the plant's defaults. The cost curves go to
+   ``bench/out/learning_methods.png``.
+
 For fairness the paper's K is swept too (``--k-grid``, both stop rules), printed as a second
 table; the main table keeps the config's K. Periods to 10×/100×/1000× reduction of period 1's
 cost count ALL periods (perturbed ones included: they cost robot time); only base and frozen
@@ -53,6 +65,18 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / "config" / "tracking.yaml"
 OUT_DIR = Path(__file__).resolve().parent / "out"
 FACTORS = (10, 100, 1000)
+NOISE_FACTORS = (10, 100, 1000, 10_000)
+#: Γ* of (28) for optimal.yaml's task, found by bench/optimality_gap.py (README benchmarks).
+OPTIMUM_28 = 8.0138
+#: issue 12's methods: label -> supervisor settings over the tracking/optimal config.
+BOUNDED = {"perturbation": "bounded", "perturbation_amplitude": [5.0], "freeze_replay": "best"}
+METHODS: dict[str, dict[str, object]] = {
+    "paper (ε = 1)": {},
+    "bounded 5 N m": BOUNDED,
+    "bounded + measured": {**BOUNDED, "step_size": "measured", "min_improvement": 0.05},
+    "bounded + measured + conjugate": {**BOUNDED, "step_size": "measured", "direction": "conjugate",
+                                       "min_improvement": 0.05},  # = tracking_fast.yaml
+}
 
 
 @dataclass(frozen=True)
@@ -90,7 +114,7 @@ class Run:
 def measure(result: ExperimentResult, first_cost: float) -> Metrics:
     """Return the metrics of ``result`` relative to ``first_cost`` (period 1, ū ≡ 0)."""
     period_s = result.config.period_s
-    judged = [r for r in result.reports if r.phase is not Phase.PERTURBED]
+    judged = [r for r in result.reports if r.phase.judged]
     reach: dict[int, int | None] = {}
     reach_time: dict[int, float | None] = {}
     for factor in FACTORS:
@@ -157,6 +181,139 @@ def grid_table(runs: Sequence[Run], first_cost: float, label: str) -> list[str]:
     return lines
 
 
+@dataclass(frozen=True)
+class MethodFigures:
+    """issue 12's figures of one run: reach periods, costs, Δt∞, peak torques."""
+
+    reach: dict[int, int | None]
+    final: float
+    true_final: float
+    dt_inf: float
+    peak_perturbation: float | None
+    peak_input: float
+    frozen_at: int | None
+
+
+def method_figures(result: ExperimentResult, first_cost: float) -> MethodFigures:
+    """Return the figures of ``result`` (kept signals needed) relative to ``first_cost``."""
+    judged = [r for r in result.reports if r.phase.judged]
+    reach = {f: next((r.period for r in judged if r.cost <= first_cost / f), None)
+             for f in NOISE_FACTORS}
+    last = judged[-1]
+    clean = variant(result.config, **{"sensor.position_noise": 0.0, "sensor.velocity_noise": 0.0})
+    u = result.inputs[last.period]
+    true_final = clean.cost().value(clean.plant().run(u), u)
+    perturbed = [r.period for r in result.reports if r.phase is Phase.PERTURBED]
+    peak_p = max((float(np.max(np.abs(result.inputs[p] - result.inputs[p - 1]))) for p in perturbed),
+                 default=None)
+    peak_u = max(float(np.max(np.abs(v))) for v in result.inputs.values())
+    dt_inf = max(r.excess_time_s for r in result.reports[-10:])
+    return MethodFigures(reach, last.cost, true_final, dt_inf, peak_p, peak_u, result.frozen_at)
+
+
+def noisy(config: ExperimentConfig, sigma: float, **overrides: object) -> ExperimentConfig:
+    return variant(config, **{"sensor.position_noise": sigma, "sensor.velocity_noise": sigma,
+                              "sensor.seed": 1}, **overrides)
+
+
+def methods_at_noise(base: ExperimentConfig, gains: ArimotoGains, sigmas: Sequence[float]
+                     ) -> tuple[list[str], dict[tuple[str, float], ExperimentResult]]:
+    """issue 12's tracking table: every method at every noise level (see the module docstring)."""
+    lines = ["| σ [rad, rad/s] | method | periods to 10× | 100× | 1000× | 10,000× | final cost "
+             "(measured) | final cost (true) | Δt∞ [s] | freeze | peak perturbation [N m] | "
+             "peak \|ū\| [N m] |", "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    runs: dict[tuple[str, float], ExperimentResult] = {}
+    for sigma in sigmas:
+        jobs: dict[str, Callable[[], ExperimentResult]] = {
+            name: (lambda o=overrides: simulate(noisy(base, sigma, **o)))
+            for name, overrides in METHODS.items()
+        }
+        jobs["Arimoto PD"] = lambda: simulate_arimoto(noisy(base, sigma), gains)
+        for name, job in jobs.items():
+            run = timed(name, "", job)
+            if run.result is None:
+                lines.append(f"| {sigma:g} | {name} | failed: {run.error} ||||||||||")
+                continue
+            runs[name, sigma] = run.result
+            f = method_figures(run.result, run.result.reports[0].cost)
+            peak = "—" if f.peak_perturbation is None else f"{f.peak_perturbation:.1f}"
+            lines.append(
+                f"| {sigma:g} | {name} | {cell(f.reach[10])} | {cell(f.reach[100])} | "
+                f"{cell(f.reach[1000])} | {cell(f.reach[10_000])} | {f.final:.3e} | "
+                f"{f.true_final:.3e} | {f.dt_inf:.3f} | {cell(f.frozen_at)} | {peak} | "
+                f"{f.peak_input:.1f} |")
+    return lines, runs
+
+
+def optimal_methods(config_path: Path, optimum: float, sigmas: Sequence[float]
+                    ) -> tuple[list[str], dict[tuple[str, float], ExperimentResult]]:
+    """issue 12's optimal table: the reversal methods' gap to the model-based optimum."""
+    paper = load_config(config_path)
+    defaults = {"input_limit": [500.0, 500.0], "max_position": 3.0, "max_velocity": 20.0}
+    lines = ["| σ | method | plant limits | final cost (true) | gap to Γ* | periods to ≤ 1 % gap | "
+             "max \|y − Ry\| [rad] | peak perturbation [N m] | peak \|ū\| [N m] | fault |",
+             "|---:|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    runs: dict[tuple[str, float], ExperimentResult] = {}
+    for sigma in sigmas:
+        for name, overrides in METHODS.items():
+            limits = {} if name.startswith("paper") else defaults
+            overrides = {**overrides, "min_improvement": 0.0}  # learn all 100 periods
+            label = "optimal.yaml's (raised)" if not limits else "defaults"
+            run = timed(name, "", lambda o={**overrides, **limits}: simulate(noisy(paper, sigma, **o)))
+            if run.result is None:
+                lines.append(f"| {sigma:g} | {name} | {label} | failed: {run.error} ||||||")
+                continue
+            result = runs[name, sigma] = run.result
+            f = method_figures(result, result.reports[0].cost)
+            judged = [r for r in result.reports if r.phase.judged]
+            within = next((r.period for r in judged if r.cost <= 1.01 * optimum), None)
+            y = result.outputs[judged[-1].period]
+            peak = "—" if f.peak_perturbation is None else f"{f.peak_perturbation:.1f}"
+            lines.append(
+                f"| {sigma:g} | {name} | {label} | {f.true_final:.5f} | "
+                f"{100 * (f.true_final - optimum) / optimum:+.2f} % | {cell(within)} | "
+                f"{np.max(np.abs(y - y[::-1])):.4f} | {peak} | {f.peak_input:.1f} | "
+                f"{result.fault or '—'} |")
+    return lines, runs
+
+
+def plot_methods(tracking: dict[tuple[str, float], ExperimentResult],
+                 optimal: dict[tuple[str, float], ExperimentResult], optimum: float,
+                 path: Path) -> None:
+    """Judged cost against period at σ = 0: tracking (left, log y), optimal gap (right)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 5))
+    for (name, sigma), result in tracking.items():
+        if sigma == 0:
+            judged = [r for r in result.reports if r.phase.judged]
+            left.semilogy([r.period for r in judged], [r.cost for r in judged], ".-", ms=3,
+                          lw=1.1, label=name)
+    first = next(iter(tracking.values())).reports[0].cost
+    for factor in NOISE_FACTORS:
+        left.axhline(first / factor, color="0.6", lw=0.8, ls=":")
+    left.set_title("tracking (26), σ = 0: cost of base and frozen periods")
+    for (name, sigma), result in optimal.items():
+        if sigma == 0:
+            judged = [r for r in result.reports if r.phase.judged]
+            right.semilogy([r.period for r in judged],
+                           [max(r.cost - optimum, 1e-6) / optimum for r in judged], ".-", ms=3,
+                           lw=1.1, label=name)
+    right.axhline(0.01, color="0.6", lw=0.8, ls=":")
+    right.set_title(f"optimal (28), σ = 0: (Γ − Γ*) / Γ*, Γ* = {optimum:g}")
+    for ax in (left, right):
+        ax.set_xlabel("period (perturbed and trial periods counted, not drawn)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot(runs: Sequence[Run], first_cost: float, path: Path) -> None:
     """Cost of every non-perturbed period against the period number, log y, all methods."""
     import matplotlib
@@ -168,7 +325,7 @@ def plot(runs: Sequence[Run], first_cost: float, path: Path) -> None:
     for run in runs:
         if run.result is None:
             continue
-        judged = [r for r in run.result.reports if r.phase is not Phase.PERTURBED]
+        judged = [r for r in run.result.reports if r.phase.judged]
         style = "--" if "no freeze" in run.name else "-"  # drawn over the frozen variant
         line, = ax.semilogy([r.period for r in judged], [r.cost for r in judged], ".", ls=style,
                             ms=3, lw=1.2, label=f"{run.name} ({run.gains})")
@@ -214,6 +371,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--k-grid", type=floats, default=floats("2500,5000,10000,15000"), metavar="LIST",
                         help="K values swept for the paper's law ('' to skip; default 2500,5000,10000,15000)")
     parser.add_argument("--out", type=Path, default=OUT_DIR, help="output directory (default bench/out)")
+    parser.add_argument("--noise", type=floats, default=floats("0,1e-4,1e-3"), metavar="LIST",
+                        help="sensor noise levels σ of the methods table (default 0,1e-4,1e-3)")
+    parser.add_argument("--optimal-config", type=Path, default=ROOT / "config" / "optimal.yaml",
+                        help="optimal config of the methods table (default %(default)s)")
+    parser.add_argument("--optimum", type=float, default=OPTIMUM_28,
+                        help="model-based optimum Γ* of that config (bench/optimality_gap.py; "
+                             "default %(default)s)")
+    parser.add_argument("--methods-periods", type=int, default=60, metavar="N",
+                        help="tracking periods per run of the methods table (default 60)")
     args = parser.parse_args(argv)
     started = time.perf_counter()
 
@@ -274,6 +440,18 @@ def main(argv: list[str] | None = None) -> int:
     print("\n".join(main_table(runs, first_cost)))
     path = args.out / "learning_quality.png"
     plot(runs, first_cost, path)
+    print(f"\nplot: {path}")
+
+    print(f"\n## issue 12: methods at sensor noise σ (tracking, {args.methods_periods} periods; "
+          "periods to a level count every period, the levels judge base and frozen ones)\n")
+    table, tracking_runs = methods_at_noise(variant(base, max_periods=args.methods_periods),
+                                            best_gains, args.noise)
+    print("\n".join(table))
+    print(f"\n## issue 12: optimal (28), gap to the model-based optimum Γ* = {args.optimum:g}\n")
+    table, optimal_runs = optimal_methods(args.optimal_config, args.optimum, args.noise)
+    print("\n".join(table))
+    path = args.out / "learning_methods.png"
+    plot_methods(tracking_runs, optimal_runs, args.optimum, path)
     print(f"\nplot: {path}")
     print(f"total wall time {time.perf_counter() - started:.1f} s")
     return 0

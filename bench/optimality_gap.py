@@ -6,7 +6,8 @@ from rest at the origin, and the cost is ``OptimalCost`` (``½ k_d ∫ F |y − 
 ½ k_t ‖y − R y‖² + ½ k_u ‖ū‖²`` on the sample grid). The benchmark
 
 1. runs the offline twin on ``config/optimal.yaml`` (``twin.simulate``) and takes the input of
-   its last period (frozen: the replayed ū(i_stp)) and, for reference, the accepted base input
+   its last base or frozen period (frozen: the replayed ū(i_stp); ``--config`` runs another
+   optimal config, e.g. ``config/optimal_fast.yaml``) and, for reference, the accepted base input
    with the lowest cost; both are re-evaluated from an exact rest at the origin;
 2. solves the same problem by direct single shooting with ``scipy.optimize.minimize``
    (L-BFGS-B) using the exact gradient of the discretised problem: the discrete adjoint of the
@@ -371,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     begin = time.perf_counter()
     twin = simulate(config)
     twin_s = time.perf_counter() - begin
-    last = twin.reports[-1]
+    last = [r for r in twin.reports if r.phase.judged][-1]  # the last base or frozen period
     u_learned = twin.inputs[last.period]
     c_learned, y_learned = project_cost(config, u_learned)
     bases = [r for r in twin.reports if r.phase is Phase.BASE]
