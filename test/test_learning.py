@@ -7,6 +7,7 @@ their headline numbers are pinned too, as labelled regression values with tolera
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -150,7 +151,7 @@ def test_twin_learns_from_the_published_noisy_samples() -> None:
 # -- learner memory ---------------------------------------------------------------------------
 
 
-def test_learner_uses_the_epsilon_of_the_perturbed_period_and_checkpoints_it(tmp_path) -> None:
+def test_learner_uses_the_epsilon_of_the_perturbed_period_and_checkpoints_it() -> None:
     config = load_config(CONFIG_DIR / "tracking_fast.yaml")
     learner = ReversalLearner(config.cost(), config.n_samples)
     rng = np.random.default_rng(0)
@@ -166,9 +167,10 @@ def test_learner_uses_the_epsilon_of_the_perturbed_period_and_checkpoints_it(tmp
     assert np.max(np.abs(u2)) == pytest.approx(5.0)
     eps = learner.epsilons[2]
     learner.record(2, rng.normal(size=(config.n_samples, 2)) * 0.01)
-    learner.save(tmp_path / "ckpt")
+    state, arrays = learner.state_dict()
+    json.dumps(state)  # plain values only: a JSON checkpoint
     restored = ReversalLearner(config.cost(), config.n_samples)
-    restored.restore(tmp_path / "ckpt")
+    restored.load_state_dict(json.loads(json.dumps(state)), arrays)
     assert restored.epsilons == {2: eps}
     # the update divides by the ε used, whatever the update plan carries
     a = learner.input_for(plan(3, Action.UPDATE, 1, 2, epsilon=1.0))
@@ -176,3 +178,11 @@ def test_learner_uses_the_epsilon_of_the_perturbed_period_and_checkpoints_it(tmp
     np.testing.assert_array_equal(a, b)
     t = learner.input_for(plan(4, Action.TRIAL, 1, 2, phase=Phase.TRIAL))
     np.testing.assert_allclose(t, a)  # trial along −∇Γ with α = K is the paper's update
+    learner.record(4, rng.normal(size=(config.n_samples, 2)) * 0.01)
+    state, arrays = learner.state_dict()
+    again = ReversalLearner(config.cost(), config.n_samples)
+    again.load_state_dict(json.loads(json.dumps(state)), arrays)
+    assert again.line_step(4) == learner.line_step(4) is not None
+    np.testing.assert_array_equal(again.directions[4], learner.directions[4])
+    line = plan(5, Action.LINE, 1, 2, trial=4, gain=50.0)
+    np.testing.assert_array_equal(again.input_for(line), learner.input_for(line))

@@ -343,3 +343,20 @@ def test_incomplete_trial_repeats_with_the_same_step() -> None:
 def test_bad_new_settings_rejected(bad: dict) -> None:
     with pytest.raises(ValueError):
         make(**bad)
+
+
+def test_measured_mode_survives_a_json_state_round_trip() -> None:
+    import json
+
+    proc = make(step_size="measured", direction="conjugate", perturbation="bounded",
+                perturbation_amplitude=[4.0], min_improvement=0.01)
+    proc.start()
+    feed(proc, 10.0, 11.0)
+    feed_step(proc, 12.0, 1.5)
+    feed(proc, 5.0, 6.0)  # now a conjugate trial with the last step length 3.0
+    copy = RepetitiveProcedure.from_state_dict(json.loads(json.dumps(proc.state_dict())))
+    assert copy.current == proc.current and copy.settings == proc.settings
+    for p in (proc, copy):
+        feed_step(p, 7.0, 0.5)
+    assert copy.current == proc.current
+    assert (proc.current.action, proc.current.gain) == (Action.LINE, 1.5)

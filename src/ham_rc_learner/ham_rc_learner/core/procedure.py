@@ -178,7 +178,7 @@ class RepetitiveProcedure:
         proc._accepted = (
             None
             if acc is None
-            else _Accepted(int(acc[0]), float(acc[1]), acc[2], bool(acc[3]) if len(acc) > 3 else False)
+            else _Accepted(int(acc[0]), float(acc[1]), acc[2], len(acc) > 3 and bool(acc[3]))
         )
         proc._step = None if d.get("step") is None else float(d["step"])
         proc._updates, proc._backoffs = int(d["updates"]), int(d["backoffs"])
