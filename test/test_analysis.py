@@ -210,7 +210,7 @@ def test_recording_that_ends_early(small_run, tmp_path) -> None:
 
 def test_watchdog_abort_makes_a_period_incomplete(small_run, tmp_path) -> None:
     start = small_run.starts[2]
-    event = (start + 500, "watchdog", {"period": 2, "sample": start + 500,
+    event = (start + 500, "watchdog", {"period": 2, "sample": start + 500, "aborted": True,
                                        "reason": "period aborted: |θ| = 7 rad beyond max_position 6"})
     bag = write_bag(tmp_path / "bag", small_run, extra_events=[event])
     result = analyze(bag, tmp_path / "out", figures=False)
