@@ -1,0 +1,8 @@
+# The learner's verdict on a finished period, learner → supervisor, on /ham_rc/period_result
+# (reliable, transient-local). A period is complete when the learner received all N samples
+# s … s + N − 1 of it (by sample index); an incomplete period has no cost and is repeated.
+
+uint32 period    # the period i, 1, 2, ...
+float64 cost     # Γ(y(i)) of eq. (26) or (28) of the period's output; NaN if not complete
+bool complete    # all n_samples samples of the period were received
+uint32 samples   # how many of them were received

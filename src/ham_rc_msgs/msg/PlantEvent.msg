@@ -1,0 +1,30 @@
+# An event of the plant, plant → learner, supervisor, on /ham_rc/plant_events (reliable,
+# transient-local). Sample n is the plant state at epoch_ns + n / rate_hz, the stamp of the
+# n-th /joint_states message; periods are aligned by these indices, never by wall clock.
+# Fields a kind does not use are 0 (and reason empty).
+
+# kind
+uint8 PERIOD_STARTED=0  # period started at start_sample; n_samples, epoch_ns, rate_hz set
+uint8 REST_ENDED=1      # the rest after period is over: the period ran start_sample …
+                        # end_sample − 1, and ‖x‖ < b first held at ready_sample;
+                        # epoch_ns, rate_hz set (Δt = (ready_sample − end_sample) / rate_hz)
+uint8 INPUT_REJECTED=2  # the feed-forward for period was refused, reason says why
+                        # (period NO_PERIOD: the message could not be decoded at all)
+uint8 INPUT_CLIPPED=3   # the feed-forward for period exceeded input_limit: it is played
+                        # clipped to it (policy clip), reason gives the limit
+uint8 WATCHDOG=4        # a joint left its position/velocity limits at sample (the period is
+                        # aborted, ū ≡ 0), or the rest after period lasts too long; reason
+
+# periods are numbered from 1: 0 means "none" (e.g. a watchdog before period 1)
+uint32 NO_PERIOD=0
+
+uint8 kind             # one of the kinds above
+uint32 period          # the period the event is about, or NO_PERIOD
+int64 start_sample     # PERIOD_STARTED, REST_ENDED: first sample of the period
+int64 end_sample       # REST_ENDED: the sample after the period's last (the rest begins)
+int64 ready_sample     # REST_ENDED: first sample of the rest with ‖x‖ < b
+int64 sample           # WATCHDOG: the sample at which it tripped
+int64 epoch_ns         # PERIOD_STARTED, REST_ENDED: stamp of sample 0 [ns] (0 in sim time)
+float64 rate_hz        # PERIOD_STARTED, REST_ENDED: sample rate [Hz]
+uint32 n_samples       # PERIOD_STARTED: N, samples in the period
+string reason          # INPUT_REJECTED, INPUT_CLIPPED, WATCHDOG: one line for people
