@@ -11,6 +11,7 @@
 uint8 PHASE_BASE=0       # a base period: ū(i) of the learning sequence
 uint8 PHASE_PERTURBED=1  # a perturbation period: ū(i) + ε R(∂Γ/∂y), measures the adjoint
 uint8 PHASE_FROZEN=2     # learning stopped (eq. 10): the last good input is replayed
+uint8 PHASE_TRIAL=3      # a trial period of a measured step: ū(i) + K p, measures the line
 
 # stamp: when the learner sent it (node clock: sim time in a sim-time run); frame_id unused
 std_msgs/Header header

@@ -6,6 +6,7 @@
 uint8 PHASE_BASE=0
 uint8 PHASE_PERTURBED=1
 uint8 PHASE_FROZEN=2
+uint8 PHASE_TRIAL=3
 
 uint32 period          # the period i, 1, 2, ...
 uint8 phase            # PHASE_*

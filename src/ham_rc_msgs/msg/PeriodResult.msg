@@ -6,3 +6,7 @@ uint32 period    # the period i, 1, 2, ...
 float64 cost     # Γ(y(i)) of eq. (26) or (28) of the period's output; NaN if not complete
 bool complete    # all n_samples samples of the period were received
 uint32 samples   # how many of them were received
+
+# Set only by the learning modes beyond the paper (docs/learning.md); NaN otherwise:
+float64 step     # the line-search factor t* the learner measured on a TRIAL period
+float64 epsilon  # the ε the learner used for a PERTURBED period (bounded perturbation)

@@ -12,8 +12,9 @@ uint8 INPUT_REJECTED=2  # the feed-forward for period was refused, reason says w
                         # (period NO_PERIOD: the message could not be decoded at all)
 uint8 INPUT_CLIPPED=3   # the feed-forward for period exceeded input_limit: it is played
                         # clipped to it (policy clip), reason gives the limit
-uint8 WATCHDOG=4        # a joint left its position/velocity limits at sample (the period is
-                        # aborted, ū ≡ 0), or the rest after period lasts too long; reason
+uint8 WATCHDOG=4        # a joint left its position/velocity limits at sample (aborted true:
+                        # the period is aborted, ū ≡ 0), or the rest after period lasts too
+                        # long (aborted false); reason
 
 # periods are numbered from 1: 0 means "none" (e.g. a watchdog before period 1)
 uint32 NO_PERIOD=0
@@ -24,6 +25,7 @@ int64 start_sample     # PERIOD_STARTED, REST_ENDED: first sample of the period
 int64 end_sample       # REST_ENDED: the sample after the period's last (the rest begins)
 int64 ready_sample     # REST_ENDED: first sample of the rest with ‖x‖ < b
 int64 sample           # WATCHDOG: the sample at which it tripped
+bool aborted           # WATCHDOG: the period was aborted (false: a rest that lasts too long)
 int64 epoch_ns         # PERIOD_STARTED, REST_ENDED: stamp of sample 0 [ns] (0 in sim time)
 float64 rate_hz        # PERIOD_STARTED, REST_ENDED: sample rate [Hz]
 uint32 n_samples       # PERIOD_STARTED: N, samples in the period

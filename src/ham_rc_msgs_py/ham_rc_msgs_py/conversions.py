@@ -1,41 +1,57 @@
-"""Conversions between numpy arrays / plain records and the standard messages ham_rc uses.
+"""Conversions between numpy arrays / plain records and the messages ham_rc publishes.
 
-Only standard interfaces are used (no custom rosidl types, which would need a CMake build):
+The project's own interfaces are the typed messages of the ``ham_rc_msgs`` package
+(docs/interfaces.md):
 
-* the feed-forward of a period is a ``std_msgs/Float64MultiArray`` whose padding
-  (``layout.data_offset`` elements at the front of ``data``) carries a small header
-  ``[period, error_bound, phase_code, n_samples]`` and whose two dimensions are
-  ``samples`` × ``joints`` (row-major);
-* records (plans, results, reports, plant events) are ``diagnostic_msgs/DiagnosticStatus``:
-  ``name`` is the record kind, ``values`` its fields as strings (floats with ``repr`` so
-  they round-trip exactly), readable with ``ros2 topic echo``;
+* the feed-forward of a period is a ``ham_rc_msgs/Feedforward``: period, phase, b, the joint
+  names, N, the rate and the N × n efforts row-major (:func:`feedforward_to_msg`,
+  :func:`feedforward_from_msg`, with :class:`Feedforward` on the numpy side);
+* records are plain dicts on the Python side, ``(kind, fields)``, as the nodes and the analysis
+  use them: ``plan`` (``PeriodPlan``), ``result`` (``PeriodResult``), ``report``
+  (``PeriodReport``), ``state`` (``SupervisorState``), and the plant events ``period_started``,
+  ``rest_ended``, ``input_rejected``, ``input_clipped``, ``watchdog`` (one ``PlantEvent`` type,
+  told apart by its ``kind``). :func:`record_to_msg` and :func:`record_from_msg` convert them.
+  Enumerations travel as the messages' constants (``PHASE_BASE``, ``ACTION_UPDATE``, ...) and are
+  strings in the dicts (``"base"``, ``"update"``); "no period" is 0 in a message and None in a
+  dict; an incomplete period's cost is NaN in a message and None in a dict.
 * a sample is a ``sensor_msgs/JointState`` stamped ``epoch + n / rate`` exactly.
+
+Decoding accepts rclpy messages and the messages rosbags deserializes from a bag alike (same
+field names). Anything malformed (a wrong type, an unknown enumeration value, a period < 1, a
+non-finite bound, an effort of the wrong length, ...) raises :class:`MessageError`, one line.
 """
 
 from __future__ import annotations
 
+import array
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
+from ham_rc_msgs.msg import PeriodPlan, PeriodReport, PeriodResult, PlantEvent, SupervisorState
 from ham_rc_msgs_py.errors import MessageError
 
 __all__ = [
+    "ACTION_CODES",
+    "EVENT_CODES",
+    "EVENT_KINDS",
     "PHASE_CODES",
     "RECORD_DEFAULTS",
     "RECORD_FIELDS",
+    "RECORD_TYPES",
+    "STATE_CODES",
     "Feedforward",
     "MessageError",
     "feedforward_from_msg",
     "feedforward_to_msg",
     "joint_state_msg",
+    "msgtype_of",
     "record_from_msg",
     "record_to_msg",
     "sample_index",
@@ -44,167 +60,316 @@ __all__ = [
     "time_ns",
 ]
 
-HEADER = ("period", "error_bound", "phase_code", "n_samples")
-PHASE_CODES = {"base": 0, "perturbed": 1, "frozen": 2, "trial": 3}
-_PHASES = {v: k for k, v in PHASE_CODES.items()}
+
+def _codes(cls: Any, prefix: str, names: Sequence[str]) -> dict[str, int]:
+    """``{name: cls.<PREFIX><NAME>}``: the constants of the .msg files are the one source."""
+    return {name: int(getattr(cls, prefix + name.upper())) for name in names}
+
+
+#: Phase of a period → its code in Feedforward, PeriodPlan and PeriodReport (PHASE_*).
+PHASE_CODES = _codes(FeedforwardMsg, "PHASE_", ("base", "perturbed", "frozen", "trial"))
+#: How a plan forms the input → PeriodPlan.ACTION_*.
+ACTION_CODES = _codes(
+    PeriodPlan, "ACTION_", ("initial", "perturb", "update", "replay", "trial", "line")
+)
+#: Plant event kinds → PlantEvent.kind.
+EVENT_KINDS = ("period_started", "rest_ended", "input_rejected", "input_clipped", "watchdog")
+EVENT_CODES = _codes(PlantEvent, "", EVENT_KINDS)
+#: Supervisor states → SupervisorState.state.
+STATE_CODES = _codes(
+    SupervisorState,
+    "",
+    ("idle", "running", "stopped", "frozen", "degraded", "fault", "finished"),
+)
+for _cls in (PeriodPlan, PeriodReport):  # one phase enumeration in three messages
+    if _codes(_cls, "PHASE_", tuple(PHASE_CODES)) != PHASE_CODES:  # pragma: no cover
+        raise ImportError(f"{_cls.__name__}.PHASE_* differ from Feedforward.PHASE_*")
+
+
+def msgtype_of(msg: Any) -> str:
+    """``pkg/msg/Name`` of an rclpy message or of a message rosbags deserialized."""
+    msgtype = getattr(type(msg), "__msgtype__", None)  # rosbags
+    if isinstance(msgtype, str):
+        return msgtype
+    pkg = type(msg).__module__.split(".")[0]
+    return f"{pkg}/msg/{type(msg).__name__}"
 
 
 # -- feed-forward --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Feedforward:
-    """The input ū of one period, with the b of the rest that follows it."""
+    """The input ū of one period, with the b of the rest that follows it.
+
+    ``joint_names`` and ``rate_hz`` say what the input was computed for (the plant refuses
+    it if they are not its own); ``stamp_ns`` is the header stamp.
+    """
 
     period: int
     error_bound: float
     phase: str
     u: np.ndarray  # shape (n_samples, joints)
+    joint_names: tuple[str, ...] = ()
+    rate_hz: float = 0.0
+    stamp_ns: int = 0
 
 
-def feedforward_to_msg(ff: Feedforward) -> Float64MultiArray:
-    """Return the Float64MultiArray of a period's feed-forward."""
+def feedforward_to_msg(ff: Feedforward) -> FeedforwardMsg:
+    """Return the Feedforward message of a period's input (MessageError if it is not 2-D,
+    its joint names do not match its columns, or its phase is unknown)."""
     u = np.ascontiguousarray(ff.u, dtype=float)
     if u.ndim != 2:
         raise MessageError(f"feed-forward must be 2-D (samples × joints), got shape {u.shape}")
-    msg = Float64MultiArray()
     n, joints = u.shape
-    msg.layout.dim = [
-        MultiArrayDimension(label="samples", size=n, stride=n * joints),
-        MultiArrayDimension(label="joints", size=joints, stride=joints),
-    ]
-    msg.layout.data_offset = len(HEADER)
-    header = np.array([ff.period, ff.error_bound, PHASE_CODES[ff.phase], n], dtype=float)
-    msg.data = np.concatenate([header, u.reshape(-1)])
+    if len(ff.joint_names) != joints:
+        raise MessageError(f"feed-forward has {joints} columns but {len(ff.joint_names)} names")
+    phase = getattr(ff.phase, "value", ff.phase)
+    if phase not in PHASE_CODES:
+        raise MessageError(f"unknown phase {phase!r}")
+    msg = FeedforwardMsg()
+    msg.header.stamp = time_msg(int(ff.stamp_ns))
+    msg.period = int(ff.period)
+    msg.phase = PHASE_CODES[phase]
+    msg.error_bound = float(ff.error_bound)
+    msg.joint_names = [str(name) for name in ff.joint_names]
+    msg.n_samples = n
+    msg.rate_hz = float(ff.rate_hz)
+    msg.effort = array.array("d", u.tobytes())
     return msg
 
 
-def feedforward_from_msg(msg: Float64MultiArray, joints: int = 2) -> Feedforward:
-    """Decode a feed-forward message; raise MessageError if its form is wrong.
+def feedforward_from_msg(
+    msg: Any,
+    joint_names: Sequence[str] | None = None,
+    n_samples: int | None = None,
+    rate_hz: float | None = None,
+) -> Feedforward:
+    """Decode a Feedforward message; MessageError if its form is wrong.
 
-    The values themselves are not checked for finiteness here: that is the plant's decision
-    (clip or refuse), see ``ham_rc_plant``.
+    With ``joint_names``, ``n_samples`` or ``rate_hz`` given (the plant's own), a message
+    made for other joints, another period length or another rate is refused too. The values
+    of ū are not checked for finiteness here: that is the plant's decision (clip or refuse,
+    see ``ham_rc_plant.player``).
     """
-    dims = msg.layout.dim
-    if msg.layout.data_offset != len(HEADER) or len(dims) != 2:
+    if msgtype_of(msg) != "ham_rc_msgs/msg/Feedforward":
+        raise MessageError(f"not a ham_rc_msgs/msg/Feedforward: {msgtype_of(msg)}")
+    try:
+        names = tuple(str(name) for name in msg.joint_names)
+        n = int(msg.n_samples)
+        rate = float(msg.rate_hz)
+        effort = np.asarray(msg.effort, dtype=float)
+        period, phase, bound = int(msg.period), int(msg.phase), float(msg.error_bound)
+        stamp_ns = time_ns(msg.header.stamp)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"malformed feed-forward ({exc})") from None
+    if not names:
+        raise MessageError("feed-forward names no joints")
+    if len(set(names)) != len(names):
+        raise MessageError(f"feed-forward repeats a joint name: {list(names)}")
+    if joint_names is not None and names != tuple(joint_names):
         raise MessageError(
-            f"feed-forward layout must have data_offset {len(HEADER)} and 2 dimensions"
+            f"feed-forward is for joints {list(names)}, expected {list(joint_names)}"
         )
-    data = np.asarray(msg.data, dtype=float)
-    if len(data) < len(HEADER):
-        raise MessageError("feed-forward is shorter than its header")
-    period, bound, code, n = data[: len(HEADER)]
-    if dims[1].size != joints:
-        raise MessageError(f"feed-forward has {dims[1].size} joints, expected {joints}")
-    if not (math.isfinite(n) and n == dims[0].size):
-        raise MessageError("feed-forward header and layout disagree on the sample count")
-    if len(data) != len(HEADER) + dims[0].size * dims[1].size:
+    if n < 1 or (n_samples is not None and n != n_samples):
+        expected = "at least 1" if n_samples is None else str(n_samples)
+        raise MessageError(f"feed-forward has n_samples {n}, expected {expected}")
+    if not (math.isfinite(rate) and rate > 0) or (rate_hz is not None and rate != rate_hz):
+        expected = "a positive rate" if rate_hz is None else f"{rate_hz:g}"
+        raise MessageError(f"feed-forward has rate_hz {rate!r}, expected {expected}")
+    if effort.ndim != 1 or len(effort) != n * len(names):
         raise MessageError(
-            f"feed-forward has {len(data) - len(HEADER)} values, layout says "
-            f"{dims[0].size} × {dims[1].size}"
+            f"feed-forward has {effort.size} effort values, expected "
+            f"n_samples × joints = {n} × {len(names)}"
         )
-    if not (math.isfinite(period) and period >= 1 and float(period).is_integer()):
-        raise MessageError(f"feed-forward period must be a whole number >= 1, got {period!r}")
+    if period < 1:
+        raise MessageError(f"feed-forward period must be >= 1, got {period}")
     if not (math.isfinite(bound) and bound > 0):
         raise MessageError(f"feed-forward error bound must be positive, got {bound!r}")
-    if code not in _PHASES:
-        raise MessageError(f"feed-forward phase code {code!r} unknown")
-    u = data[len(HEADER) :].reshape(int(n), joints).copy()
-    return Feedforward(int(period), float(bound), _PHASES[int(code)], u)
+    phases = {code: name for name, code in PHASE_CODES.items()}
+    if phase not in phases:
+        raise MessageError(f"feed-forward phase {phase} unknown")
+    u = effort.reshape(n, len(names)).copy()
+    return Feedforward(period, bound, phases[phase], u, names, rate, stamp_ns)
 
 
 # -- records -------------------------------------------------------------------------------
-def _opt_int(text: str) -> int | None:
-    return None if text == "" else int(text)
+@dataclass(frozen=True)
+class _Field:
+    """How one message field maps to a record value: ``encode`` (value → field) and
+    ``decode`` (field → value, ValueError if not acceptable)."""
+
+    encode: Callable[[Any], Any]
+    decode: Callable[[Any], Any]
 
 
-def _opt_float(text: str) -> float | None:
-    return None if text == "" else float(text)
+def _period_decode(value: Any) -> int:
+    if int(value) < 1:
+        raise ValueError(f"must be a period >= 1, got {value}")
+    return int(value)
 
 
-def _floats(text: str) -> list[float]:
-    return [float(v) for v in text.split(",")] if text else []
+def _opt_period_decode(value: Any) -> int | None:
+    return None if int(value) == 0 else int(value)
 
 
-def _bool(text: str) -> bool:
-    if text not in ("true", "false"):
-        raise ValueError(f"not a boolean: {text!r}")
-    return text == "true"
+def _finite(value: Any) -> float:
+    if not math.isfinite(float(value)):
+        raise ValueError(f"must be finite, got {value!r}")
+    return float(value)
 
 
-#: The fields of every record kind and how each is parsed.
-RECORD_FIELDS: dict[str, dict[str, Any]] = {
+def _nonnegative(value: Any) -> float:
+    if not (math.isfinite(float(value)) and float(value) >= 0):
+        raise ValueError(f"must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def _positive(value: Any) -> float:
+    if not (math.isfinite(float(value)) and float(value) > 0):
+        raise ValueError(f"must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _count_decode(value: Any) -> int:
+    if int(value) < 0:
+        raise ValueError(f"must be >= 0, got {value}")
+    return int(value)
+
+
+def _positive_count_decode(value: Any) -> int:
+    if int(value) < 1:
+        raise ValueError(f"must be >= 1, got {value}")
+    return int(value)
+
+
+def _cost_decode(value: Any) -> float | None:
+    return None if math.isnan(float(value)) else float(value)
+
+
+def _opt_finite_decode(value: Any) -> float | None:
+    return None if math.isnan(float(value)) else _finite(value)
+
+
+def _amplitude_decode(value: Any) -> list[float]:
+    amplitude = [float(v) for v in value]
+    if not all(math.isfinite(a) and a > 0 for a in amplitude):
+        raise ValueError(f"must be positive finite torques, got {amplitude}")
+    return amplitude
+
+
+def _enum(codes: Mapping[str, int]) -> _Field:
+    names = {code: name for name, code in codes.items()}
+
+    def encode(value: Any) -> int:
+        value = getattr(value, "value", value)  # str enums of the core
+        if value not in codes:
+            raise MessageError(f"unknown value {value!r} (one of {', '.join(codes)})")
+        return codes[value]
+
+    def decode(value: Any) -> str:
+        if int(value) not in names:
+            raise ValueError(f"unknown code {value} (known: {sorted(names)})")
+        return names[int(value)]
+
+    return _Field(encode, decode)
+
+
+def _bool_decode(value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"not a boolean: {value!r}")
+    return bool(value)
+
+
+PERIOD = _Field(int, _period_decode)
+OPT_PERIOD = _Field(lambda v: 0 if v is None else int(v), _opt_period_decode)
+COUNT = _Field(int, _count_decode)
+POSITIVE_COUNT = _Field(int, _positive_count_decode)
+SAMPLE = _Field(int, int)
+FINITE = _Field(float, _finite)
+NONNEGATIVE = _Field(float, _nonnegative)
+POSITIVE = _Field(float, _positive)
+COST = _Field(lambda v: math.nan if v is None else float(v), _cost_decode)
+OPT_FINITE = _Field(lambda v: math.nan if v is None else float(v), _opt_finite_decode)
+AMPLITUDE = _Field(lambda v: array.array("d", [float(a) for a in v]), _amplitude_decode)
+BOOL = _Field(bool, _bool_decode)
+TEXT = _Field(str, str)
+
+#: The message type of every record kind.
+RECORD_TYPES: dict[str, Any] = {
+    "plan": PeriodPlan,
+    "result": PeriodResult,
+    "report": PeriodReport,
+    "state": SupervisorState,
+    **dict.fromkeys(EVENT_KINDS, PlantEvent),
+}
+
+#: The fields of every record kind and how each maps to its message field.
+RECORD_FIELDS: dict[str, dict[str, _Field]] = {
     "plan": {
-        "period": int,
-        "phase": str,
-        "action": str,
-        "base": _opt_int,
-        "perturbed": _opt_int,
-        "gain": float,
-        "epsilon": float,
-        "error_bound": float,
-        "trial": _opt_int,
-        "amplitude": _floats,
-        "conjugate": _bool,
+        "period": PERIOD,
+        "phase": _enum(PHASE_CODES),
+        "action": _enum(ACTION_CODES),
+        "base": OPT_PERIOD,
+        "perturbed": OPT_PERIOD,
+        "gain": NONNEGATIVE,  # 0 unless the action is an update
+        "epsilon": POSITIVE,
+        "error_bound": POSITIVE,
+        "trial": OPT_PERIOD,
+        "amplitude": AMPLITUDE,
+        "conjugate": BOOL,
     },
     "result": {
-        "period": int,
-        "cost": _opt_float,
-        "complete": _bool,
-        "samples": int,
-        "step": _opt_float,
-        "epsilon": _opt_float,
+        "period": PERIOD,
+        "cost": COST,
+        "complete": BOOL,
+        "samples": COUNT,
+        "step": OPT_FINITE,
+        "epsilon": OPT_FINITE,
     },
     "report": {
-        "period": int,
-        "phase": str,
-        "cost": _opt_float,
-        "excess_time_s": float,
-        "t0_s": float,
-        "max_periods": int,
+        "period": PERIOD,
+        "phase": _enum(PHASE_CODES),
+        "cost": COST,
+        "excess_time_s": FINITE,
+        "t0_s": FINITE,
+        "max_periods": COUNT,
+    },
+    "state": {
+        "state": _enum(STATE_CODES),
+        "period": COUNT,
+        "frozen_at": OPT_PERIOD,
+        "detail": TEXT,
     },
     "period_started": {
-        "period": int,
-        "start_sample": int,
-        "epoch_ns": int,
-        "rate_hz": float,
-        "n_samples": int,
+        "period": PERIOD,
+        "start_sample": SAMPLE,
+        "epoch_ns": SAMPLE,
+        "rate_hz": POSITIVE,
+        "n_samples": POSITIVE_COUNT,
     },
     "rest_ended": {
-        "period": int,
-        "start_sample": int,
-        "end_sample": int,
-        "ready_sample": int,
-        "epoch_ns": int,
-        "rate_hz": float,
+        "period": PERIOD,
+        "start_sample": SAMPLE,
+        "end_sample": SAMPLE,
+        "ready_sample": SAMPLE,
+        "epoch_ns": SAMPLE,
+        "rate_hz": POSITIVE,
     },
-    "state": {"state": str, "period": int, "frozen_at": _opt_int, "detail": str},
-    "input_rejected": {"period": int, "reason": str},
-    "watchdog": {"period": _opt_int, "sample": int, "aborted": _bool, "reason": str},
+    "input_rejected": {"period": COUNT, "reason": TEXT},  # period 0: not decodable at all
+    "input_clipped": {"period": PERIOD, "reason": TEXT},
+    "watchdog": {"period": OPT_PERIOD, "sample": SAMPLE, "aborted": BOOL, "reason": TEXT},
 }
 
 
-#: Fields added after bags were first recorded: a record without one reads as this value.
+#: Fields only the learning modes beyond the paper set: a record may leave them out.
 RECORD_DEFAULTS: dict[str, dict[str, Any]] = {
     "plan": {"trial": None, "amplitude": [], "conjugate": False},
     "result": {"step": None, "epsilon": None},
 }
 
 
-def _format(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, (list, tuple)):
-        return ",".join(repr(float(v)) for v in value)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    if hasattr(value, "value"):  # enums
-        return str(value.value)
-    return str(value)
-
-
-def record_to_msg(kind: str, fields: Mapping[str, Any], level: int = 0) -> DiagnosticStatus:
-    """Return the DiagnosticStatus of a record of ``kind`` with the given fields."""
+def record_to_msg(kind: str, fields: Mapping[str, Any]) -> Any:
+    """Return the message of a record of ``kind`` with the given fields (MessageError if a
+    field is missing or cannot be encoded; those of :data:`RECORD_DEFAULTS` may be left out)."""
     spec = RECORD_FIELDS.get(kind)
     if spec is None:
         raise MessageError(f"unknown record kind {kind!r}")
@@ -212,33 +377,52 @@ def record_to_msg(kind: str, fields: Mapping[str, Any], level: int = 0) -> Diagn
     missing = set(spec) - set(fields)
     if missing:
         raise MessageError(f"{kind} record misses {', '.join(sorted(missing))}")
-    msg = DiagnosticStatus()
-    msg.level = bytes([level])
-    msg.name = kind
-    msg.message = " ".join(f"{k}={_format(fields[k])}" for k in spec)[:200]
-    msg.values = [KeyValue(key=k, value=_format(fields[k])) for k in spec]
+    msg = RECORD_TYPES[kind]()
+    if isinstance(msg, PlantEvent):
+        msg.kind = EVENT_CODES[kind]
+    for key, field in spec.items():
+        try:
+            setattr(msg, key, field.encode(fields[key]))
+        except (AssertionError, TypeError, ValueError) as exc:  # rosidl checks in setters
+            raise MessageError(f"{kind}.{key} = {fields[key]!r}: {exc}") from None
     return msg
 
 
-def record_from_msg(msg: DiagnosticStatus) -> tuple[str, dict[str, Any]]:
-    """Return ``(kind, fields)`` of a record message; raise MessageError if malformed."""
-    spec = RECORD_FIELDS.get(msg.name)
-    if spec is None:
-        raise MessageError(f"unknown record kind {msg.name!r}")
-    raw = {kv.key: kv.value for kv in msg.values}
-    fields: dict[str, Any] = {}
-    defaults = RECORD_DEFAULTS.get(msg.name, {})
-    for key, parse in spec.items():
-        if key not in raw and key in defaults:
-            fields[key] = defaults[key]
-            continue
-        if key not in raw:
-            raise MessageError(f"{msg.name} record misses {key}")
-        try:
-            fields[key] = parse(raw[key])
-        except ValueError as exc:
-            raise MessageError(f"{msg.name}.{key}: {exc}") from None
-    return msg.name, fields
+_KIND_OF_TYPE = {
+    "ham_rc_msgs/msg/PeriodPlan": "plan",
+    "ham_rc_msgs/msg/PeriodResult": "result",
+    "ham_rc_msgs/msg/PeriodReport": "report",
+    "ham_rc_msgs/msg/SupervisorState": "state",
+}
+_EVENT_KIND = {code: kind for kind, code in EVENT_CODES.items()}
+
+
+def record_from_msg(msg: Any) -> tuple[str, dict[str, Any]]:
+    """Return ``(kind, fields)`` of a record message; MessageError if it is malformed."""
+    msgtype = msgtype_of(msg)
+    try:
+        if msgtype == "ham_rc_msgs/msg/PlantEvent":
+            kind = _EVENT_KIND.get(int(msg.kind))
+            if kind is None:
+                raise MessageError(f"plant event kind {msg.kind} unknown")
+        elif msgtype in _KIND_OF_TYPE:
+            kind = _KIND_OF_TYPE[msgtype]
+        else:
+            raise MessageError(f"{msgtype} is not a ham_rc record")
+        fields: dict[str, Any] = {}
+        for key, field in RECORD_FIELDS[kind].items():
+            try:
+                fields[key] = field.decode(getattr(msg, key))
+            except (TypeError, ValueError, OverflowError) as exc:
+                raise MessageError(f"{kind}.{key}: {exc}") from None
+    except AttributeError as exc:
+        raise MessageError(f"malformed {msgtype} ({exc})") from None
+    if kind == "result" and fields["complete"] != (fields["cost"] is not None):
+        raise MessageError(
+            f"result of period {fields['period']}: cost {fields['cost']!r} but complete "
+            f"{fields['complete']} (the cost is NaN exactly when incomplete)"
+        )
+    return kind, fields
 
 
 # -- samples and time ----------------------------------------------------------------------
@@ -247,9 +431,9 @@ def time_msg(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
-def time_ns(stamp: Time) -> int:
+def time_ns(stamp: Any) -> int:
     """Return a builtin_interfaces/Time as integer nanoseconds."""
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def joint_state_msg(

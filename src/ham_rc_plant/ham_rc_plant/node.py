@@ -1,10 +1,12 @@
 """The plant-simulator node: the arm with PD pre-feedback, one JointState per sample.
 
 It plays the feed-forward it is given through :class:`~ham_rc_plant.player.PeriodPlayer` (all
-the logic; this is the ROS adapter). Real time: a thread produces sample n at the monotonic
-deadline ``start + n / rate`` (late samples are late, never dropped). Sim time: the node is
-the clock; it runs as fast as its consumers acknowledge samples and, at the end of a rest, waits
-for the next period's input, so the run is the offline twin's, sample for sample.
+the logic; this is the ROS adapter), and refuses one made for other joints, another period
+length or another rate like any malformed one (an INPUT_REJECTED plant event). Real time: a
+thread produces sample n at the monotonic deadline ``start + n / rate`` (late samples are late,
+never dropped). Sim time: the node is the clock; it runs as fast as its consumers acknowledge
+samples and, at the end of a rest, waits for the next period's input, so the run is the offline
+twin's, sample for sample.
 """
 
 from __future__ import annotations
@@ -19,13 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, UInt64
+from std_msgs.msg import UInt64
 
+from ham_rc_msgs.msg import Feedforward, PlantEvent
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import (
     MessageError,
@@ -69,13 +71,12 @@ class PlantNode(Node):
         self._stop = threading.Event()
 
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
-        self.pub_events = self.create_publisher(DiagnosticStatus, names.PLANT_EVENTS, qos.CONTROL)
+        self.pub_events = self.create_publisher(PlantEvent, names.PLANT_EVENTS, qos.CONTROL)
         self.pub_clock = (
             self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
         )
-        self.create_subscription(
-            Float64MultiArray, names.FEEDFORWARD, self._on_feedforward, qos.CONTROL
-        )
+        self.n_samples = n_samples
+        self.create_subscription(Feedforward, names.FEEDFORWARD, self._on_feedforward, qos.CONTROL)
         self.clock_every = int(v["clock_every"])
         self.consumers = list(v["sim_time_consumers"]) if self.sim_time else []
         for consumer in self.consumers:
@@ -95,9 +96,9 @@ class PlantNode(Node):
         self._thread.start()
 
     # -- callbacks (executor thread) --------------------------------------------------------
-    def _on_feedforward(self, msg: Float64MultiArray) -> None:
+    def _on_feedforward(self, msg: Feedforward) -> None:
         try:
-            ff = feedforward_from_msg(msg)
+            ff = feedforward_from_msg(msg, self.joint_names, self.n_samples, self.rate_hz)
         except MessageError as exc:
             self.get_logger().error(f"feed-forward refused: {exc}")
             self._publish_event("input_rejected", {"period": 0, "reason": str(exc)})
@@ -107,7 +108,7 @@ class PlantNode(Node):
             events = self._drain()
             self._lock.notify_all()
         for kind, fields in events:
-            if kind == "input_rejected":
+            if kind in ("input_rejected", "input_clipped"):
                 self.get_logger().warning(f"period {fields['period']}: {fields['reason']}")
             self._publish_event(kind, fields)
         if accepted:
@@ -232,9 +233,7 @@ class PlantNode(Node):
     def _publish_event(self, kind: str, fields: dict[str, Any]) -> None:
         if kind in ("period_started", "rest_ended"):
             fields = dict(fields, epoch_ns=self.epoch_ns, rate_hz=self.rate_hz)
-        self.pub_events.publish(
-            record_to_msg(kind, fields, level=1 if kind == "input_rejected" else 0)
-        )
+        self.pub_events.publish(record_to_msg(kind, fields))
 
     # -- shutdown ---------------------------------------------------------------------------
     def shutdown(self) -> None:

@@ -2,8 +2,8 @@
 
 :class:`PeriodPlayer` keeps the commands offered for coming periods, starts the next one at the
 first sample where the rest condition ‖x‖ < b (eq. 8) holds, plays its ū (ū ≡ 0 outside
-periods), saturates or refuses ū beyond ``input_limit``, and queues the events the node
-publishes. Its watchdog aborts a period whose |θ| or |θ̇| leaves the limits (ū ≡ 0, queue
+periods), saturates (an ``input_clipped`` event) or refuses (``input_rejected``) ū beyond
+``input_limit``, and queues the events the node publishes. Its watchdog aborts a period whose |θ| or |θ̇| leaves the limits (ū ≡ 0, queue
 dropped, later plans refused) and reports a rest longer than ``max_rest_samples``.
 """
 
@@ -99,7 +99,7 @@ class PeriodPlayer:
         if not np.array_equal(u, command.u):
             self.outbox.append(
                 (
-                    "input_rejected",
+                    "input_clipped",
                     {
                         "period": command.period,
                         "reason": f"clipped to input_limit {self._limit.tolist()} (policy clip)",

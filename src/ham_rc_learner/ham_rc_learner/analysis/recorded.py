@@ -2,8 +2,10 @@
 
 :func:`read_recorded_run` opens the bag with :func:`ham_rc_msgs_py.bag.open_bag` (the one bag
 reader), takes the experiment config from its custom data, and collects the project topics of
-:data:`ham_rc_msgs_py.bag.TOPIC_TYPES` into a :class:`RecordedRun`. Joint states are indexed by
-sample, ``n = round((stamp − epoch_ns) · rate / 1e9)``, exactly as the learner does.
+:data:`ham_rc_msgs_py.bag.TOPIC_TYPES` into a :class:`RecordedRun`. Bags recorded before the
+ham_rc_msgs interfaces (DiagnosticStatus records, :data:`~ham_rc_learner.analysis.legacy.
+LEGACY_TOPIC_TYPES`) are read too, each topic by the type it was recorded with. Joint states are
+indexed by sample, ``n = round((stamp − epoch_ns) · rate / 1e9)``, exactly as the learner does.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ham_rc_learner.analysis.legacy import LEGACY_TOPIC_TYPES, legacy_feedforward, legacy_record
 from ham_rc_learner.core.config import ExperimentConfig, config_from_parameters
 from ham_rc_msgs_py import bag, names
 from ham_rc_msgs_py.conversions import Feedforward, feedforward_from_msg, record_from_msg
@@ -105,9 +108,11 @@ def read_recorded_run(path: str | Path) -> RecordedRun:
                 if conn.topic not in _READ:
                     continue
                 expected = bag.TOPIC_TYPES[conn.topic]
-                if conn.msgtype != expected:
+                legacy = LEGACY_TOPIC_TYPES.get(conn.topic)
+                if conn.msgtype not in (expected, legacy):
+                    also = f" (or {legacy}, as recorded before ham_rc_msgs)" if legacy else ""
                     raise AnalysisError(
-                        f"{path}: {conn.topic} has type {conn.msgtype}, expected {expected}"
+                        f"{path}: {conn.topic} has type {conn.msgtype}, expected {expected}{also}"
                     )
                 connections.append(conn)
             present = {c.topic for c in connections if c.msgcount}
@@ -125,6 +130,7 @@ def read_recorded_run(path: str | Path) -> RecordedRun:
 
 def _collect(reader: Any, connections: list[Any], run: RecordedRun) -> None:
     joint_names = list(run.config["joint_names"])
+    legacy = {c.id for c in connections if c.msgtype != bag.TOPIC_TYPES[c.topic]}
     columns: dict[tuple[str, ...], list[int]] = {}
     stamps: list[int] = []
     rows: list[list[float]] = []
@@ -143,14 +149,17 @@ def _collect(reader: Any, connections: list[Any], run: RecordedRun) -> None:
             rows.append([float(position[c]) for c in cols])
         elif topic == names.FEEDFORWARD:
             try:
-                ff = feedforward_from_msg(msg, len(joint_names))
+                if conn.id in legacy:
+                    ff = legacy_feedforward(msg, tuple(joint_names))
+                else:
+                    ff = feedforward_from_msg(msg, joint_names, run.config.n_samples)
             except MessageError as exc:
                 run.ignore(f"feed-forward ({exc})")
                 continue
             run.feedforward[ff.period] = ff  # the last one sent for a period is what was played
         else:
             try:
-                kind, fields = record_from_msg(msg)
+                kind, fields = (legacy_record if conn.id in legacy else record_from_msg)(msg)
             except MessageError as exc:
                 run.ignore(f"{topic} record ({exc})")
                 continue
@@ -172,8 +181,7 @@ def _take_record(
         if kind == "period_started":
             run.started.setdefault(f["period"], f)
         elif kind == "rest_ended":
-            if f["period"] is not None:
-                run.rests.setdefault(f["period"], f)
+            run.rests.setdefault(f["period"], f)
         elif kind == "watchdog":
             run.watchdogs.append(f)
         elif kind == "input_rejected":

@@ -489,11 +489,12 @@ class RepetitiveProcedure:
 def plant_fault(kind: str, fields: dict[str, Any]) -> tuple[str, int | None, bool] | None:
     """The fault a plant event means for the procedure, as ``on_fault``'s arguments, or None.
 
-    A watchdog (a period aborted, or a rest too long) and a refused input are faults; a
-    clipped input is not (it is played, saturated).
+    A watchdog (a period aborted, or a rest too long) and a refused input (``input_rejected``)
+    are faults; a clipped input (``input_clipped``, its own event kind) is not: it is played,
+    saturated.
     """
     if kind == "watchdog":
         return fields["reason"], fields["period"], bool(fields["aborted"])
-    if kind == "input_rejected" and "clipped" not in fields["reason"]:
+    if kind == "input_rejected":
         return fields["reason"], fields["period"], True
     return None

@@ -126,9 +126,10 @@ def listen(
 ) -> None:
     """Spin a listener node collecting reports and the supervisor's state until ``stop``."""
     import rclpy
-    from diagnostic_msgs.msg import DiagnosticStatus
     from std_msgs.msg import UInt64
 
+    from ham_rc_msgs.msg import PeriodReport as PeriodReportMsg
+    from ham_rc_msgs.msg import SupervisorState
     from ham_rc_msgs_py import names, qos
     from ham_rc_msgs_py.conversions import MessageError, record_from_msg
 
@@ -137,7 +138,7 @@ def listen(
     node = rclpy.create_node("ham_rc_run", context=context, start_parameter_services=False)
     progress.node = node
 
-    def on_report_msg(msg: DiagnosticStatus) -> None:
+    def on_report_msg(msg: PeriodReportMsg) -> None:
         try:
             _, f = record_from_msg(msg)
         except MessageError:
@@ -152,7 +153,7 @@ def listen(
         if new:
             on_report(report)
 
-    def on_state_msg(msg: DiagnosticStatus) -> None:
+    def on_state_msg(msg: SupervisorState) -> None:
         try:
             _, f = record_from_msg(msg)
         except MessageError:
@@ -162,8 +163,8 @@ def listen(
             progress.detail = f["detail"]
             progress.frozen_at = f["frozen_at"]
 
-    node.create_subscription(DiagnosticStatus, names.PERIOD_REPORT, on_report_msg, qos.REPORTS)
-    node.create_subscription(DiagnosticStatus, names.SUPERVISOR_STATE, on_state_msg, qos.LATCHED)
+    node.create_subscription(PeriodReportMsg, names.PERIOD_REPORT, on_report_msg, qos.REPORTS)
+    node.create_subscription(SupervisorState, names.SUPERVISOR_STATE, on_state_msg, qos.LATCHED)
 
     def on_recorder_ack(msg: UInt64) -> None:
         with progress.lock:

@@ -2,7 +2,8 @@
 
 Subscribes ``/joint_states`` (samples), ``/ham_rc/plant_events`` (where each period starts)
 and ``/ham_rc/plan`` (what the supervisor wants next); publishes the next period's ū on
-``/ham_rc/feedforward`` and each period's cost and completeness on ``/ham_rc/period_result``.
+``/ham_rc/feedforward`` and each period's cost and completeness on ``/ham_rc/period_result``
+(the ``ham_rc_msgs`` types, see docs/interfaces.md).
 In sim time it acknowledges samples on ``/ham_rc/ack/learner`` so the plant never outruns it.
 All the numerics are the core's (:class:`~ham_rc_learner.core.memory.ReversalLearner`).
 """
@@ -13,11 +14,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, UInt64
+from std_msgs.msg import UInt64
 
 from ham_rc_learner.core.buffer import PeriodBuffer, PeriodOutcome
 from ham_rc_learner.core.checkpoint import (
@@ -29,6 +29,9 @@ from ham_rc_learner.core.checkpoint import (
 from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.memory import LearnerError, ReversalLearner
 from ham_rc_learner.core.procedure import Action, PeriodPlan, Phase
+from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
+from ham_rc_msgs.msg import PeriodPlan as PeriodPlanMsg
+from ham_rc_msgs.msg import PeriodResult, PlantEvent
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import (
     Feedforward,
@@ -96,11 +99,12 @@ class LearnerNode(Node):
                 f"last plan {max(self._done_plans, default=None)}"
             )
 
-        self.pub_ff = self.create_publisher(Float64MultiArray, names.FEEDFORWARD, qos.CONTROL)
-        self.pub_result = self.create_publisher(DiagnosticStatus, names.PERIOD_RESULT, qos.CONTROL)
+        self.joint_names = tuple(values["joint_names"])
+        self.pub_ff = self.create_publisher(FeedforwardMsg, names.FEEDFORWARD, qos.CONTROL)
+        self.pub_result = self.create_publisher(PeriodResult, names.PERIOD_RESULT, qos.CONTROL)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES)
-        self.create_subscription(DiagnosticStatus, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
-        self.create_subscription(DiagnosticStatus, names.PLAN, self._on_plan, qos.CONTROL)
+        self.create_subscription(PlantEvent, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
+        self.create_subscription(PeriodPlanMsg, names.PLAN, self._on_plan, qos.CONTROL)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.pub_ack = None
         self._acked = 0
@@ -130,7 +134,7 @@ class LearnerNode(Node):
             self._acked = self.buffer.highest + 1
             self.pub_ack.publish(UInt64(data=max(self._acked, 0)))
 
-    def _on_event(self, msg: DiagnosticStatus) -> None:
+    def _on_event(self, msg: PlantEvent) -> None:
         try:
             kind, f = record_from_msg(msg)
         except MessageError as exc:
@@ -148,7 +152,7 @@ class LearnerNode(Node):
             if f["period"] < max(self._done_plans, default=0):
                 return  # an old event replayed to a restarted learner: that period is over
             self._handle(self.buffer.open_period(f["period"], f["start_sample"]))
-        elif kind == "rest_ended" and f["period"] is not None:
+        else:
             self._handle(self.buffer.period_over(f["period"]))
 
     def _handle(self, outcomes: list[PeriodOutcome]) -> None:
@@ -181,7 +185,7 @@ class LearnerNode(Node):
             )
 
     # -- plans ----------------------------------------------------------------------------
-    def _on_plan(self, msg: DiagnosticStatus) -> None:
+    def _on_plan(self, msg: PeriodPlanMsg) -> None:
         try:
             _, f = record_from_msg(msg)
             plan = plan_from_fields(f)
@@ -197,9 +201,16 @@ class LearnerNode(Node):
             return
         self._done_plans.add(plan.period)
         self._save()
-        self.pub_ff.publish(
-            feedforward_to_msg(Feedforward(plan.period, plan.error_bound, plan.phase.value, u))
+        ff = Feedforward(
+            plan.period,
+            plan.error_bound,
+            plan.phase.value,
+            u,
+            self.joint_names,
+            self.rate_hz,
+            self.get_clock().now().nanoseconds,
         )
+        self.pub_ff.publish(feedforward_to_msg(ff))
 
     def _save(self) -> None:
         if self.checkpoint:

@@ -3,7 +3,7 @@
 It runs the core's :class:`~ham_rc_learner.core.procedure.RepetitiveProcedure` on the learner's
 results and the plant's rest events, sends the plans, and publishes one report per period and
 its state. Tunable parameters apply from the next period on; services start, stop, reset,
-freeze and report status (docs/interfaces.md).
+freeze and report status. Every topic carries a ham_rc_msgs type (docs/interfaces.md).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -35,6 +34,10 @@ from ham_rc_learner.core.procedure import (
     RepetitiveProcedure,
     plant_fault,
 )
+from ham_rc_msgs.msg import PeriodPlan as PeriodPlanMsg
+from ham_rc_msgs.msg import PeriodReport as PeriodReportMsg
+from ham_rc_msgs.msg import PeriodResult as PeriodResultMsg
+from ham_rc_msgs.msg import PlantEvent, SupervisorState
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
 from ham_rc_msgs_py.errors import HamRcError
@@ -80,15 +83,11 @@ class SupervisorNode(Node):
         self.add_on_set_parameters_callback(schema_validator(params, self._check_settings))
         self.add_post_set_parameters_callback(self._apply_settings)
 
-        self.pub_plan = self.create_publisher(DiagnosticStatus, names.PLAN, qos.CONTROL)
-        self.pub_report = self.create_publisher(DiagnosticStatus, names.PERIOD_REPORT, qos.REPORTS)
-        self.pub_state = self.create_publisher(
-            DiagnosticStatus, names.SUPERVISOR_STATE, qos.LATCHED
-        )
-        self.create_subscription(
-            DiagnosticStatus, names.PERIOD_RESULT, self._on_result, qos.CONTROL
-        )
-        self.create_subscription(DiagnosticStatus, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
+        self.pub_plan = self.create_publisher(PeriodPlanMsg, names.PLAN, qos.CONTROL)
+        self.pub_report = self.create_publisher(PeriodReportMsg, names.PERIOD_REPORT, qos.REPORTS)
+        self.pub_state = self.create_publisher(SupervisorState, names.SUPERVISOR_STATE, qos.LATCHED)
+        self.create_subscription(PeriodResultMsg, names.PERIOD_RESULT, self._on_result, qos.CONTROL)
+        self.create_subscription(PlantEvent, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
         self.create_service(Trigger, names.SRV_START, self._srv_start)
         self.create_service(Trigger, names.SRV_STOP, self._srv_stop)
         self.create_service(Trigger, names.SRV_RESET, self._srv_reset)
@@ -168,7 +167,7 @@ class SupervisorNode(Node):
             )
         )
 
-    def _on_result(self, msg: DiagnosticStatus) -> None:
+    def _on_result(self, msg: PeriodResultMsg) -> None:
         try:
             _, f = record_from_msg(msg)
             plan = self.procedure.on_period_result(
@@ -188,10 +187,11 @@ class SupervisorNode(Node):
         if plan is not None:
             self._send(plan)
 
-    def _on_event(self, msg: DiagnosticStatus) -> None:
+    def _on_event(self, msg: PlantEvent) -> None:
         try:
             kind, f = record_from_msg(msg)
-        except MessageError:
+        except MessageError as exc:
+            self.get_logger().warning(f"plant event ignored: {exc}")
             return
         fault = plant_fault(kind, f)
         if fault is not None:
@@ -199,7 +199,7 @@ class SupervisorNode(Node):
                 reason, period, aborted = fault
                 self._fault(f"plant {kind}: {reason}", period, aborted)
             return
-        if kind != "rest_ended" or f["period"] is None:
+        if kind != "rest_ended":
             return
         rate = f["rate_hz"]
         try:

@@ -3,7 +3,12 @@
 A ham_rc bag is a rosbag2 directory written by rosbags (bag version 9), storage ``mcap``
 (``<bag>/<bag>.mcap``, the default) or ``sqlite3`` (``<bag>/<bag>.db3``). It holds the topics of
 :data:`TOPIC_TYPES`, each message as the CDR bytes the recorder received, stamped with the
-recorder's receive time in ns (sim time in a sim-time run). Its ``custom_data`` says what
+recorder's receive time in ns (sim time in a sim-time run). Every connection carries the full
+message definition of its type (rosbag2's ``ros2msg`` text: the ``.msg`` file, then each type it
+uses after a ``MSG:`` line), so tools that know nothing of ham_rc decode every topic from the
+bag alone; :func:`reading_typestore` decodes with these definitions too. Bags recorded before
+the ham_rc_msgs interfaces (records as ``diagnostic_msgs/DiagnosticStatus``) are read by
+``ham_rc_learner.analysis.legacy``. Its ``custom_data`` says what
 produced it: the config text (:data:`KEY_CONFIG_YAML`) and path, sim time or not, the version
 and the recorder.
 """
@@ -12,7 +17,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -34,21 +39,22 @@ __all__ = [
     "VERSION",
     "make_custom_data",
     "msgdef_from_share",
+    "reading_typestore",
     "storage_files",
     "topic_qos",
     "typestore",
 ]
 
-#: The topic → type table of ham_rc bags (the standard ROS 2 types of the project topics).
+#: The topic → type table of ham_rc bags: standard ROS 2 types and the ham_rc_msgs interfaces.
 TOPIC_TYPES: dict[str, str] = {
     names.JOINT_STATES: "sensor_msgs/msg/JointState",
     names.CLOCK: "rosgraph_msgs/msg/Clock",
-    names.FEEDFORWARD: "std_msgs/msg/Float64MultiArray",
-    names.PLANT_EVENTS: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.PLAN: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.PERIOD_RESULT: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.PERIOD_REPORT: "diagnostic_msgs/msg/DiagnosticStatus",
-    names.SUPERVISOR_STATE: "diagnostic_msgs/msg/DiagnosticStatus",
+    names.FEEDFORWARD: "ham_rc_msgs/msg/Feedforward",
+    names.PLANT_EVENTS: "ham_rc_msgs/msg/PlantEvent",
+    names.PLAN: "ham_rc_msgs/msg/PeriodPlan",
+    names.PERIOD_RESULT: "ham_rc_msgs/msg/PeriodResult",
+    names.PERIOD_REPORT: "ham_rc_msgs/msg/PeriodReport",
+    names.SUPERVISOR_STATE: "ham_rc_msgs/msg/SupervisorState",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
 }
 assert set(TOPIC_TYPES) == set(names.PROJECT_TOPICS)
@@ -132,18 +138,21 @@ def _msg_file(pkg: str, base: str) -> Path | None:
 
 
 def msgdef_from_share(msgtype: str) -> tuple[str, str]:
-    """Message definition and RIHS01 hash of a type that is not in the Jazzy store.
+    """Full message definition and RIHS01 hash of a type that is not in the Jazzy store.
 
-    Reads ``share/<pkg>/msg/<Type>.msg`` (and the same for its dependencies not in the store).
+    The definition is what rosbag2 records: ``share/<pkg>/msg/<Type>.msg`` as written (with its
+    comments), then, after a line of ``=`` and ``MSG: <pkg>/<Type>``, the definition of every
+    type it uses (from ``share/`` too, else from the Jazzy store). BagError if a type is unknown.
     """
     from rosbags.typesys import get_types_from_msg
     from rosbags.typesys.store import Typestore
 
     jazzy = typestore()
     store = Typestore()
+    texts: dict[str, str] = {}
     todo, done = [msgtype], set()
     while todo:
-        name = todo.pop()
+        name = todo.pop(0)
         if name in done:
             continue
         done.add(name)
@@ -152,16 +161,54 @@ def msgdef_from_share(msgtype: str) -> tuple[str, str]:
             raise BagError(f"message type {name} is not of the form pkg/msg/Name")
         path = _msg_file(parts[0], parts[2])
         if path is not None:
-            types = get_types_from_msg(path.read_text(), name)
+            texts[name] = path.read_text()
+            types = get_types_from_msg(texts[name], name)
         elif name in jazzy.fielddefs:
             types = {name: jazzy.fielddefs[name]}
+            texts[name] = jazzy.generate_msgdef(name, ros_version=2)[0].split("=" * 80)[0]
         else:
             raise BagError(f"message type {name} is unknown (no {parts[0]}/msg/{parts[2]}.msg)")
-        store.register(types)
+        store.register({name: types[name]})
         for _, desc in types[name][1]:
             todo.extend(_type_refs(desc))
-    msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
+    separator = "=" * 80
+    msgdef = texts.pop(msgtype).rstrip("\n") + "\n"
+    for name, text in texts.items():
+        pkg, _, base = name.split("/")
+        body = text.rstrip("\n")
+        msgdef += f"{separator}\nMSG: {pkg}/{base}\n{body}\n"
     return msgdef, store.hash_rihs01(msgtype)
+
+
+def reading_typestore(connections: Iterable[Any]) -> Any:
+    """The type store to decode a bag's ``connections`` with: the Jazzy store, plus every
+    other type as the bag itself defines it (its connections' message definitions)."""
+    from rosbags.typesys import get_types_from_msg
+
+    store = typestore()
+    own: dict[str, Any] = {}
+    for conn in connections:
+        if conn.msgtype in store.fielddefs or conn.msgtype in own:
+            continue
+        msgdef = getattr(conn, "msgdef", None)
+        data = getattr(msgdef, "data", msgdef) or ""
+        if not data:
+            raise BagError(f"the bag has no message definition for {conn.msgtype}")
+        try:
+            types = get_types_from_msg(data, conn.msgtype)
+        except Exception as exc:  # noqa: BLE001 - rosbags' parser errors have no common base
+            raise BagError(f"cannot parse the bag's definition of {conn.msgtype}: {exc}") from None
+        own.update({k: v for k, v in types.items() if k not in store.fielddefs})
+    if own:
+        store = _jazzy_copy()
+        store.register(own)
+    return store
+
+
+def _jazzy_copy() -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)  # a new store each call
 
 
 def _type_refs(desc: Any) -> Iterator[str]:

@@ -2,7 +2,8 @@
 
 ``with open_bag(path) as reader:`` gives an opened rosbags Reader (its ``connections``,
 ``messages()``, ``custom_data``…); :func:`deserialized` yields its messages decoded with the
-Jazzy type store. Every problem is a :class:`~ham_rc_msgs_py.errors.BagError` with one line.
+Jazzy type store and the bag's own message definitions. Every problem is a
+:class:`~ham_rc_msgs_py.errors.BagError` with one line.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 
 from rosbags.rosbag2 import Reader, ReaderError
 
-from ham_rc_msgs_py.bag.layout import storage_files, typestore
+from ham_rc_msgs_py.bag.layout import reading_typestore, storage_files
 from ham_rc_msgs_py.errors import BagError
 
 __all__ = ["BagReader", "deserialized", "open_bag"]
@@ -104,12 +105,13 @@ def open_bag(path: str | Path, require_topics: Iterable[str] = ()) -> BagReader:
 def deserialized(
     reader: BagReader, connections: Iterable[Any] | None = None
 ) -> Iterator[tuple[Any, int, Any]]:
-    """Yield ``(connection, timestamp_ns, message)`` in bag order, decoded from CDR.
+    """Yield ``(connection, timestamp_ns, message)`` in bag order, decoded from CDR with the
+    types as the bag defines them (:func:`~ham_rc_msgs_py.bag.layout.reading_typestore`).
 
     BagError if the storage file turns out to be truncated or damaged while reading.
     """
-    store = typestore()
     chosen = list(reader.connections if connections is None else connections)
+    store = reading_typestore(chosen)
     try:
         for conn, timestamp, raw in reader.messages(connections=chosen):
             yield conn, timestamp, store.deserialize_cdr(raw, conn.msgtype)

@@ -20,7 +20,7 @@ from typing import IO, Any, cast
 
 import yaml
 
-from ham_rc_msgs_py.bag.layout import RECORDING_MARKER, SUFFIX, storage_files
+from ham_rc_msgs_py.bag.layout import RECORDING_MARKER, SUFFIX, storage_files, typestore
 from ham_rc_msgs_py.bag.reader import open_bag
 from ham_rc_msgs_py.bag.writer import BagWriter, os_error_text
 from ham_rc_msgs_py.errors import BagError
@@ -256,10 +256,11 @@ def _add_channel(writer: BagWriter, channel: Any, schemas: dict[int, Any]) -> No
         offered = parse_qos(channel.metadata.get("offered_qos_profiles", ""))
     except Exception:  # noqa: BLE001 - QoS is informational only
         offered = []
-    try:
+    if schema.name in typestore().types or not schema.data:
         writer.add_topic(channel.topic, schema.name, offered)
-    except BagError:
-        # A type outside the Jazzy store and not installed: keep the recorded definition.
+    else:
+        # A type outside the Jazzy store (ham_rc_msgs, ...): keep the recorded definition, the
+        # one the recorded data has (the installed one may have changed since).
         msgdef = schema.data.decode()
         writer.add_recorded_topic(
             channel.topic,
