@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from ham_rc_msgs.msg import PeriodReport
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
@@ -69,7 +69,7 @@ class Probe:
         self.first = threading.Event()
         self.stop = threading.Event()
         self.node.create_subscription(JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES)
-        self.node.create_subscription(DiagnosticStatus, names.PERIOD_REPORT, self._on_report,
+        self.node.create_subscription(PeriodReport, names.PERIOD_REPORT, self._on_report,
                                       qos.REPORTS)
         self.thread = threading.Thread(target=self._spin, name="probe", daemon=True)
         self.thread.start()
@@ -78,7 +78,7 @@ class Probe:
         self.stamps.append(time_ns(msg.header.stamp))
         self.first.set()
 
-    def _on_report(self, msg: DiagnosticStatus) -> None:
+    def _on_report(self, msg: PeriodReport) -> None:
         try:
             _, f = record_from_msg(msg)
         except MessageError:

@@ -17,10 +17,12 @@ bags here, from an offline twin run, in the BAG LAYOUT CONTRACT:
   in which the nodes publish (result, plan, feed-forward at a period's last sample; report at
   the sample where the rest ends).
 
-The records and feed-forwards are the rclpy messages of ``ham_rc_msgs_py.conversions``,
-converted field by field into rosbags' typestore classes and serialized with
-``Typestore.serialize_cdr``; joint states are built directly as rosbags messages (about 10×
-faster than going through rclpy). ``test_analysis.py`` checks that both give the bytes rclpy
+The records and feed-forwards are the rclpy ``ham_rc_msgs`` messages of
+``ham_rc_msgs_py.conversions``, converted field by field into rosbags' typestore classes (the
+Jazzy store plus the ham_rc_msgs types from their installed .msg files) and serialized with
+``Typestore.serialize_cdr``; their connections carry the full definitions, as the recorder
+writes them. Joint states are built directly as rosbags messages (about 10× faster than going
+through rclpy). ``test_analysis.py`` checks that both give the bytes rclpy
 itself serializes, i.e. what a recorder of the real nodes stores. Knobs make bad or damaged
 bags: drop samples, omit topics, leave out the custom data, end the recording early.
 """
@@ -36,12 +38,13 @@ from typing import Any
 import numpy as np
 import yaml
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from ham_rc_learner.core.config import ExperimentConfig, config_from_parameters
 from ham_rc_learner.core.procedure import PeriodPlan, PeriodResult, RepetitiveProcedure
 from ham_rc_learner.twin import ExperimentResult, simulate
 from ham_rc_msgs_py import bag, names
+from ham_rc_msgs_py.bag.layout import msgdef_from_share
 from ham_rc_msgs_py.conversions import (
     Feedforward,
     feedforward_to_msg,
@@ -52,10 +55,16 @@ from ham_rc_msgs_py.params import merge_sections, parse_parameter_text
 from ham_rc_plant.factory import player_from_parameters
 from ham_rc_plant.player import Command
 
-__all__ = ["STORE", "TwinRun", "twin_run", "write_bag", "to_rosbags", "joint_state",
+__all__ = ["DEFINITIONS", "STORE", "TwinRun", "add_connection", "twin_run", "write_bag", "to_rosbags", "joint_state",
            "config_text", "REAL_TIME_EPOCH_NS"]
 
+JAZZY = get_typestore(Stores.ROS2_JAZZY)
+#: msgtype -> (full message definition, RIHS01) of the ham_rc_msgs types, as the recorder has them
+DEFINITIONS = {t: msgdef_from_share(t) for t in sorted(set(bag.TOPIC_TYPES.values()))
+               if t not in JAZZY.types}
 STORE = get_typestore(Stores.ROS2_JAZZY)
+for _msgtype, (_msgdef, _) in DEFINITIONS.items():
+    STORE.register(get_types_from_msg(_msgdef, _msgtype))
 #: Epoch of a real-time plant (its clock at start): 2025-12-11T05:48:20Z.
 REAL_TIME_EPOCH_NS = 1_765_432_100_000_000_000
 
@@ -208,8 +217,16 @@ def joint_state(stamp_ns: int, joint_names: list[str], sample: Any) -> Any:
     )
 
 
-def _record(kind: str, fields: dict[str, Any], level: int = 0) -> Any:
-    return to_rosbags(record_to_msg(kind, fields, level))
+def _record(kind: str, fields: dict[str, Any]) -> Any:
+    return to_rosbags(record_to_msg(kind, fields))
+
+
+def add_connection(writer: Writer, topic: str, msgtype: str) -> Any:
+    """Add a connection with the recorder's message definition of ``msgtype``."""
+    if msgtype in DEFINITIONS:
+        msgdef, rihs01 = DEFINITIONS[msgtype]
+        return writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01)
+    return writer.add_connection(topic, msgtype, typestore=JAZZY)
 
 
 def write_bag(
@@ -263,7 +280,8 @@ def write_bag(
             "base": plan.base, "perturbed": plan.perturbed, "gain": plan.gain,
             "epsilon": plan.epsilon, "error_bound": plan.error_bound}))
         emit(t + 5, names.FEEDFORWARD, to_rosbags(feedforward_to_msg(Feedforward(
-            period, plan.error_bound, plan.phase.value, run.result.inputs[period]))))
+            period, plan.error_bound, plan.phase.value, run.result.inputs[period],
+            tuple(config["joint_names"]), rate, t + 5))))
 
     send_plan(1, at(0))
     costs = {r.period: r.cost for r in run.result.reports}
@@ -305,7 +323,7 @@ def write_bag(
                                    else config_yaml)
             writer.set_custom_data("ham_rc.sim_time", "true" if sim_time else "false")
         connections = {
-            topic: writer.add_connection(topic, msgtype, typestore=STORE)
+            topic: add_connection(writer, topic, msgtype)
             for topic, msgtype in _TYPES.items()
             if topic not in omit and (sim_time or topic != names.CLOCK)
         }

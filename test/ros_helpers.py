@@ -105,7 +105,7 @@ class StackListener:
 
     # -- lifetime -------------------------------------------------------------------------
     def __enter__(self) -> 'StackListener':
-        from diagnostic_msgs.msg import DiagnosticStatus
+        from ham_rc_msgs.msg import PeriodPlan, PeriodReport, SupervisorState
         from sensor_msgs.msg import JointState
 
         from ham_rc_msgs_py import names, qos
@@ -116,11 +116,10 @@ class StackListener:
         try:
             self.node = Node(self.name, context=self.context)
             # Deep subscriber queues; reliable + transient-local matches every publisher.
-            self.node.create_subscription(DiagnosticStatus, names.PERIOD_REPORT,
+            self.node.create_subscription(PeriodReport, names.PERIOD_REPORT,
                                           self._on_record, qos.REPORTS)
-            self.node.create_subscription(DiagnosticStatus, names.PLAN, self._on_record,
-                                          qos.REPORTS)
-            self.node.create_subscription(DiagnosticStatus, names.SUPERVISOR_STATE,
+            self.node.create_subscription(PeriodPlan, names.PLAN, self._on_record, qos.REPORTS)
+            self.node.create_subscription(SupervisorState, names.SUPERVISOR_STATE,
                                           self._on_record, qos.REPORTS)
             if self.want_joint_states:
                 self.node.create_subscription(JointState, names.JOINT_STATES,

@@ -2,7 +2,9 @@
 
 * a sim-time ``ham-rc run --record`` holds every 1 kHz sample the plant published (contiguous
   stamps, all periods), the config text in its custom data, and decodes identically with
-  rosbags and with the independent ``mcap`` + ``mcap_ros2`` readers;
+  rosbags and with the independent ``mcap`` + ``mcap_ros2`` readers; every topic, the
+  ham_rc_msgs ones included, decodes with ``mcap_ros2`` from the schema in the file alone, and
+  ``/ham_rc/period_report`` has the numeric fields a plot needs (cost equal to periods.csv);
 * ``ham-rc play`` republishes it: a subscriber here receives every message, in order, byte for
   byte, and ``/clock`` from the bag times with ``--clock``;
 * a recorder killed with SIGKILL loses at most the last second: after ``repair`` the bag opens
@@ -92,12 +94,13 @@ def decode(raw: bytes, msgtype: str):
     return bag.typestore().deserialize_cdr(raw, msgtype)
 
 
-def records(path: Path, topic: str) -> list[tuple[str, dict[str, str]]]:
-    out = []
-    for _, _, raw in bag_messages(path, topic):
-        msg = decode(raw, bag.TOPIC_TYPES[topic])
-        out.append((msg.name, {kv.key: kv.value for kv in msg.values}))
-    return out
+def records(path: Path, topic: str) -> list[tuple[str, dict]]:
+    """The records of ``topic``, decoded with the bag's own definitions and the nodes' parser."""
+    from ham_rc_msgs_py.conversions import record_from_msg
+
+    with bag.open_bag(path) as reader:
+        conns = [c for c in reader.connections if c.topic == topic]
+        return [record_from_msg(msg) for _, _, msg in bag.deserialized(reader, conns)]
 
 
 class Listener:
@@ -301,6 +304,91 @@ def test_independent_mcap_reader_decodes_the_same(recorded):
     for _, _, raw in ours[:: max(1, len(ours) // 50)]:
         msg = deserialize_message(raw, JointState)
         assert list(msg.position) == list(decode(raw, 'sensor_msgs/msg/JointState').position)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_every_topic_decodes_from_the_schema_in_the_file(recorded):
+    """A reader that knows nothing of ham_rc (mcap_ros2 parses the schema the MCAP file
+    embeds) decodes every message of every topic, the same as the nodes' own parser does."""
+    import mcap.reader
+    import mcap_ros2.decoder
+
+    from ham_rc_msgs_py.conversions import feedforward_from_msg, record_from_msg
+
+    _, record = recorded
+    with bag.open_bag(record) as reader:
+        ours = {c.topic: [] for c in reader.connections}
+        for conn, _, msg in bag.deserialized(reader):
+            ours[conn.topic].append(msg)
+    theirs: dict[str, list] = {}
+    schemas = {}
+    with open(record / 'bag.mcap', 'rb') as f:
+        reader = mcap.reader.make_reader(
+            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        summary = reader.get_summary()
+        for channel in summary.channels.values():
+            schema = summary.schemas[channel.schema_id]
+            schemas[channel.topic] = (schema.name, schema.encoding, schema.data.decode())
+            theirs[channel.topic] = []
+        for _, channel, _, decoded in reader.iter_decoded_messages():
+            theirs[channel.topic].append(decoded)
+    assert {t: s[0] for t, s in schemas.items()} == bag.TOPIC_TYPES
+    assert all(s[1] == 'ros2msg' for s in schemas.values())
+    assert {t: len(m) for t, m in theirs.items()} == {t: len(m) for t, m in ours.items()}
+    # the definitions are the installed .msg files as written (comments included)
+    share = Path(sys.prefix) / 'share' / 'ham_rc_msgs' / 'msg'
+    for topic, msgtype in bag.TOPIC_TYPES.items():
+        if msgtype.startswith('ham_rc_msgs/'):
+            text = schemas[topic][2]
+            assert text.startswith((share / f'{msgtype.rsplit("/", 1)[1]}.msg').read_text())
+    assert 'MSG: std_msgs/Header' in schemas[names.FEEDFORWARD][2]
+    for topic in (names.PLANT_EVENTS, names.PLAN, names.PERIOD_RESULT, names.PERIOD_REPORT,
+                  names.SUPERVISOR_STATE):
+        assert theirs[topic], topic
+        for mine, dec in zip(ours[topic], theirs[topic]):
+            assert record_from_msg(dec) == record_from_msg(mine), topic
+    for mine, dec in zip(ours[names.FEEDFORWARD], theirs[names.FEEDFORWARD]):
+        a, b = feedforward_from_msg(mine), feedforward_from_msg(dec)
+        assert (a.period, a.phase, a.joint_names, a.stamp_ns) == (
+            b.period, b.phase, b.joint_names, b.stamp_ns)
+        assert a.u.shape == (4000, 2) and (a.u == b.u).all()
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(300)
+def test_period_report_plots_from_the_bag(recorded):
+    """What docs/interfaces.md tells to plot (Foxglove, PlotJuggler): /ham_rc/period_report
+    .cost, .excess_time_s and .phase against .period are numeric fields of a
+    ham_rc_msgs/msg/PeriodReport, decoded from the embedded schema alone; cost is a float64
+    equal to the run's periods.csv."""
+    import math
+
+    import mcap.reader
+    import mcap_ros2.decoder
+
+    from ham_rc_learner.core.results import read_periods_csv
+
+    out, record = recorded
+    with open(record / 'bag.mcap', 'rb') as f:
+        reader = mcap.reader.make_reader(
+            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        got = list(reader.iter_decoded_messages(topics=[names.PERIOD_REPORT]))
+    assert got and {s.name for s, _, _, _ in got} == {'ham_rc_msgs/msg/PeriodReport'}
+    schema = got[0][0].data.decode()
+    for field in ('float64 cost', 'float64 excess_time_s', 'float64 t0_s', 'uint32 period',
+                  'uint8 phase', 'uint8 PHASE_PERTURBED=1'):
+        assert field in schema, field
+    rows = read_periods_csv(out / 'periods.csv')
+    assert len(rows) == len(got) == PERIODS
+    codes = {'base': 0, 'perturbed': 1, 'frozen': 2}
+    for (_, _, _, msg), row in zip(got, rows):
+        assert type(msg.cost) is float and type(msg.excess_time_s) is float
+        assert type(msg.period) is int and type(msg.phase) is int
+        assert msg.period == row.period and msg.phase == codes[row.phase.value]
+        assert row.cost is not None and msg.cost == row.cost  # exactly: float64 end to end
+        assert msg.excess_time_s == row.excess_time_s and msg.t0_s == row.t0_s
+        assert msg.max_periods == PERIODS and math.isfinite(msg.cost)
 
 
 @pytest.mark.ros

@@ -3,7 +3,9 @@
 1. bad parameters through SetParameters on supervisor, plant and learner: refused with a
    reason, nothing changes, and the run afterwards equals the offline twin exactly;
 2. bad feed-forward published straight to the plant (only the plant runs, real time): refused
-   with a reason or clipped, the plant goes on publishing finite joint states;
+   with a reason (an input_rejected event) or clipped (an input_clipped event), the plant goes
+   on publishing finite joint states; malformed records published to the learner and the
+   supervisor are ignored with a warning, and the run goes on as the twin's;
 3. a divergent learning gain: the plant's watchdog aborts the period, the supervisor latches
    "fault", the arm settles under the PD loop alone, `start` replays the last accepted input;
    Also: a rest longer than ``max_rest_s`` is a fault; ``ham-rc run`` exits 1 on a fault;
@@ -161,13 +163,13 @@ class FaultListener(StackListener):
         self._go = threading.Event()
 
     def __enter__(self) -> 'FaultListener':
-        from diagnostic_msgs.msg import DiagnosticStatus
+        from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
+        from ham_rc_msgs.msg import PlantEvent
         from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
 
         super().__enter__()
         try:
-            self.node.create_subscription(DiagnosticStatus, names.PLANT_EVENTS, self._on_event,
+            self.node.create_subscription(PlantEvent, names.PLANT_EVENTS, self._on_event,
                                           qos.REPORTS)
             if self.want_samples:
                 self._samples_ctx = Context()
@@ -181,7 +183,7 @@ class FaultListener(StackListener):
                 self._samples_thread = threading.Thread(target=self._spin_samples, daemon=True)
                 self._samples_thread.start()
             if self.want_feedforward:
-                self.node.create_subscription(Float64MultiArray, names.FEEDFORWARD, self._on_ff,
+                self.node.create_subscription(FeedforwardMsg, names.FEEDFORWARD, self._on_ff,
                                               qos.REPORTS)
         except BaseException:
             self._go.set()
@@ -440,6 +442,61 @@ class TestBadParameters:
         assert ros.get_parameters(SUPERVISOR, 'gain', 'epsilon') == [BASE['gain'], BASE['epsilon']]
         assert ros.status()['gain'] == BASE['gain']
 
+    @pytest.mark.timeout(60)
+    def test_malformed_records_are_ignored_with_a_warning(self, idle_stack):
+        """Typed messages that do not decode (an unknown kind, phase or action, a period 0, a
+        non-positive rate or bound, a cost that contradicts its completeness) reach the learner
+        and the supervisor: each is ignored with a warning naming the defect, no callback
+        raises, and nothing changes (the run after this equals the twin, next test)."""
+        from ham_rc_msgs.msg import PeriodPlan, PeriodResult, PlantEvent
+
+        ros = idle_stack
+        status_before = ros.status()
+        plan = dict(period=1, phase=PeriodPlan.PHASE_BASE, action=PeriodPlan.ACTION_INITIAL,
+                    gain=0.0, epsilon=1.0, error_bound=0.02)
+        event = dict(period=1, rate_hz=1000.0, n_samples=N)
+        cases = [  # (message, topic, text of the warning, nodes that warn)
+            (PlantEvent(kind=9, **event), names.PLANT_EVENTS, 'plant event kind 9 unknown',
+             ('learner', 'supervisor')),
+            (PlantEvent(kind=PlantEvent.PERIOD_STARTED, **{**event, 'rate_hz': 0.0}),
+             names.PLANT_EVENTS, 'period_started.rate_hz: must be a positive number',
+             ('learner', 'supervisor')),
+            (PlantEvent(kind=PlantEvent.REST_ENDED, **{**event, 'period': 0}),
+             names.PLANT_EVENTS, 'rest_ended.period: must be a period >= 1, got 0',
+             ('learner', 'supervisor')),
+            (PeriodPlan(**{**plan, 'phase': 7}), names.PLAN, 'plan.phase: unknown code 7',
+             ('learner',)),
+            (PeriodPlan(**{**plan, 'action': 9}), names.PLAN, 'plan.action: unknown code 9',
+             ('learner',)),
+            (PeriodPlan(**{**plan, 'period': 0}), names.PLAN, 'plan.period: must be a period',
+             ('learner',)),
+            (PeriodPlan(**{**plan, 'epsilon': math.nan}), names.PLAN,
+             'plan.epsilon: must be a positive number, got nan', ('learner',)),
+            (PeriodPlan(**{**plan, 'error_bound': -0.02}), names.PLAN,
+             'plan.error_bound: must be a positive number, got -0.02', ('learner',)),
+            (PeriodResult(period=1, cost=math.nan, complete=True, samples=N),
+             names.PERIOD_RESULT, 'cost None but complete True', ('supervisor',)),
+            (PeriodResult(period=1, cost=0.5, complete=False, samples=3),
+             names.PERIOD_RESULT, 'cost 0.5 but complete False', ('supervisor',)),
+            (PeriodResult(period=0, cost=0.5, complete=True, samples=N),
+             names.PERIOD_RESULT, 'result.period: must be a period >= 1', ('supervisor',)),
+        ]
+        pubs = {topic: ros.node.create_publisher(type(msg), topic, qos.CONTROL)
+                for msg, topic, _, _ in cases}
+        logs = {name: log for name, _, log in ros.procs}
+        for msg, topic, text, nodes in cases:
+            ros.wait(lambda p=pubs[topic], k=len(nodes): p.get_subscription_count() >= k,
+                     STARTUP_S, f'subscribers of {topic}')
+            pubs[topic].publish(msg)
+            for node in nodes:
+                ros.wait(lambda n=node, s=text: s in Path(logs[n]).read_text(), 10.0,
+                         f'{node} warning "{text}"')
+        for pub in pubs.values():
+            ros.node.destroy_publisher(pub)
+        assert ros.status() == status_before and not ros.all_plans()
+        assert_alive(ros.procs)
+        assert_no_traceback(ros.procs)
+
     @pytest.mark.timeout(120)
     def test_run_after_refusals_equals_undisturbed_twin(self, idle_stack):
         ros = idle_stack
@@ -469,20 +526,25 @@ class TestBadParameters:
 # ------------------------------------------------------------------------------------------
 # 2. bad feed-forward at the plant (only the plant runs; real time)
 
-def _raw_ff(data, dims=((N, 2),), offset=4):
-    """A hand-made Float64MultiArray: ``dims`` are (size, stride) pairs of the layout."""
-    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+JOINTS = tuple(BASE['joint_names'])
+RATE = BASE['rate_hz']
 
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=f'd{i}', size=size, stride=stride)
-                      for i, (size, stride) in enumerate(dims)]
-    msg.layout.data_offset = offset
-    msg.data = [float(v) for v in data]
+
+def _ff(period, u, bound=0.02, joint_names=None):
+    u = np.asarray(u, dtype=float)
+    names_ = JOINTS if joint_names is None else tuple(joint_names)
+    if joint_names is None and u.shape[1] != len(JOINTS):
+        names_ = tuple(f'joint{j + 1}' for j in range(u.shape[1]))
+    return feedforward_to_msg(Feedforward(period, bound, 'base', u, names_, RATE))
+
+
+def _raw_ff(**fields):
+    """A typed feed-forward for period 2 (N × 2 zeros, b = 0.02) with ``fields`` changed
+    as they are set on the message (no conversion checks in the way)."""
+    msg = _ff(2, np.zeros((N, 2)))
+    for key, value in fields.items():
+        setattr(msg, key, value)
     return msg
-
-
-def _ff(period, u, bound=0.02):
-    return feedforward_to_msg(Feedforward(period, bound, 'base', np.asarray(u, dtype=float)))
 
 
 def _with(value, at=(100, 0)):
@@ -491,30 +553,35 @@ def _with(value, at=(100, 0)):
     return u
 
 
-_ROWS = ((N, 2 * N), (2, 2))
-_ZEROS = [0.0] * (2 * N)
 #: (label, message, text of the reason, period in the event): refused by
 #: conversions.feedforward_from_msg (period 0 in the event) or by the player.
 BAD_FEEDFORWARD = [
     ('nan value', _ff(2, _with(math.nan)), 'non-finite', 2),
     ('+inf value', _ff(2, _with(math.inf, (3999, 1))), 'non-finite', 2),
     ('-inf value', _ff(2, _with(-math.inf, (0, 0))), 'non-finite', 2),
-    ('too few samples', _ff(2, np.zeros((N - 1, 2))), f'shape ({N - 1}, 2)', 2),
-    ('too many samples', _ff(2, np.zeros((N + 1, 2))), f'shape ({N + 1}, 2)', 2),
-    ('three joints', _ff(2, np.zeros((N, 3))), 'has 3 joints, expected 2', 0),
-    ('one joint', _ff(2, np.zeros((N, 1))), 'has 1 joints, expected 2', 0),
-    ('no header', _raw_ff(_ZEROS, _ROWS, offset=0), 'data_offset 4', 0),
-    ('one dimension', _raw_ff([2, 0.02, 0, N] + _ZEROS, ((2 * N, 1),)), '2 dimensions', 0),
-    ('header vs layout', _raw_ff([2, 0.02, 0, N - 1] + _ZEROS, _ROWS), 'disagree', 0),
-    ('missing values', _raw_ff([2, 0.02, 0, N] + _ZEROS[:-1], _ROWS), 'layout says', 0),
-    ('empty', _raw_ff([], _ROWS), 'shorter than its header', 0),
-    ('period 0', _raw_ff([0, 0.02, 0, N] + _ZEROS, _ROWS), 'whole number >= 1', 0),
-    ('period 2.5', _raw_ff([2.5, 0.02, 0, N] + _ZEROS, _ROWS), 'whole number >= 1', 0),
-    ('period nan', _raw_ff([math.nan, 0.02, 0, N] + _ZEROS, _ROWS), 'whole number >= 1', 0),
-    ('bound nan', _raw_ff([2, math.nan, 0, N] + _ZEROS, _ROWS), 'error bound must be positive', 0),
-    ('bound negative', _raw_ff([2, -0.02, 0, N] + _ZEROS, _ROWS), 'error bound must be positive',
-     0),
-    ('phase code 7', _raw_ff([2, 0.02, 7, N] + _ZEROS, _ROWS), 'phase code', 0),
+    ('too few samples', _ff(2, np.zeros((N - 1, 2))), f'n_samples {N - 1}, expected {N}', 0),
+    ('too many samples', _ff(2, np.zeros((N + 1, 2))), f'n_samples {N + 1}, expected {N}', 0),
+    ('three joints', _ff(2, np.zeros((N, 3))), "for joints ['joint1', 'joint2', 'joint3']", 0),
+    ('one joint', _ff(2, np.zeros((N, 1))), "for joints ['joint1'], expected", 0),
+    ('other joint names', _ff(2, np.zeros((N, 2)), joint_names=('shoulder', 'elbow')),
+     "for joints ['shoulder', 'elbow'], expected ['joint1', 'joint2']", 0),
+    ('joints swapped', _ff(2, np.zeros((N, 2)), joint_names=('joint2', 'joint1')),
+     "for joints ['joint2', 'joint1']", 0),
+    ('no joints', _raw_ff(joint_names=[], effort=[]), 'names no joints', 0),
+    ('a joint twice', _raw_ff(joint_names=['joint1', 'joint1']), 'repeats a joint name', 0),
+    ('effort short', _raw_ff(effort=[0.0] * (2 * N - 1)),
+     f'{2 * N - 1} effort values, expected n_samples × joints = {N} × 2', 0),
+    ('effort long', _raw_ff(effort=[0.0] * (2 * N + 2)), f'{2 * N + 2} effort values', 0),
+    ('empty', _raw_ff(effort=[]), '0 effort values', 0),
+    ('n_samples 0', _raw_ff(n_samples=0, effort=[]), 'n_samples 0, expected', 0),
+    ('other rate', _raw_ff(rate_hz=500.0), 'rate_hz 500.0, expected 1000', 0),
+    ('rate nan', _raw_ff(rate_hz=math.nan), 'rate_hz nan', 0),
+    ('period 0', _raw_ff(period=0), 'period must be >= 1, got 0', 0),
+    ('bound nan', _raw_ff(error_bound=math.nan), 'error bound must be positive', 0),
+    ('bound inf', _raw_ff(error_bound=math.inf), 'error bound must be positive', 0),
+    ('bound negative', _raw_ff(error_bound=-0.02), 'error bound must be positive', 0),
+    ('bound 0', _raw_ff(error_bound=0.0), 'error bound must be positive', 0),
+    ('phase 7', _raw_ff(phase=7), 'phase 7 unknown', 0),
 ]
 LIMIT = 1.0
 
@@ -523,33 +590,35 @@ LIMIT = 1.0
 @pytest.mark.timeout(90)
 @pytest.mark.parametrize('policy', ['clip', 'refuse'])
 def test_bad_feedforward_refused_plant_keeps_publishing(launch, policy):
-    from std_msgs.msg import Float64MultiArray
+    from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 
     with FaultListener(procs=launch.procs, samples=True) as ros:
         launch('plant', sim_time=False, input_limit=f'[{LIMIT}, {LIMIT}]', input_policy=policy)
-        pub = ros.node.create_publisher(Float64MultiArray, names.FEEDFORWARD, qos.CONTROL)
+        pub = ros.node.create_publisher(FeedforwardMsg, names.FEEDFORWARD, qos.CONTROL)
         ros.wait(lambda: len(ros.samples) >= 50 and pub.get_subscription_count() >= 1, STARTUP_S,
                  'joint states and the plant subscribed to the feed-forward')
 
-        def send(msg, what):
-            """Publish; return the input_rejected event it caused (one message at a time, so
+        def send(msg, what, kind='input_rejected'):
+            """Publish; return the event of ``kind`` it caused (one message at a time, so
             that none is lost and each event belongs to its message)."""
-            count = len(ros.events_of('input_rejected'))
+            count = len(ros.events_of(kind))
             pub.publish(msg)
-            ros.wait(lambda: len(ros.events_of('input_rejected')) > count, 10.0,
-                     f'the input_rejected event for {what}')
-            return ros.events_of('input_rejected')[count]
+            ros.wait(lambda: len(ros.events_of(kind)) > count, 10.0, f'the {kind} event for {what}')
+            return ros.events_of(kind)[count]
 
         for label, msg, reason, period in BAD_FEEDFORWARD:
             fields = send(msg, label)
             assert reason in fields['reason'] and fields['period'] == period, (label, fields)
         assert not ros.events_of('period_started'), 'a refused input was played'
 
-        # Beyond input_limit: clipped and played, or refused (then a good one is played).
-        fields = send(_ff(2, np.full((N, 2), 2 * LIMIT)), 'an input beyond the limit')
+        # Beyond input_limit: clipped and played (its own event kind, not a rejection), or
+        # refused (then a good one is played).
+        fields = send(_ff(2, np.full((N, 2), 2 * LIMIT)), 'an input beyond the limit',
+                      'input_clipped' if policy == 'clip' else 'input_rejected')
         assert fields['period'] == 2, fields
         if policy == 'clip':
             assert f'clipped to input_limit [{LIMIT}, {LIMIT}] (policy clip)' == fields['reason']
+            assert len(ros.events_of('input_rejected')) == len(BAD_FEEDFORWARD)
             played = LIMIT
         else:
             assert f'exceeds input_limit [{LIMIT}, {LIMIT}] (policy refuse)' in fields['reason']

@@ -43,7 +43,7 @@ def test_core_module_imports_no_ros(module: str) -> None:
     code = (
         f"import sys, {module}\n"
         "ros = sorted(m for m in sys.modules if m.split('.')[0] in "
-        "('rclpy', 'rcl_interfaces', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs', "
+        "('rclpy', 'rcl_interfaces', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs', 'ham_rc_msgs', "
         "'builtin_interfaces', 'rosgraph_msgs'))\n"
         "print(','.join(ros))\n"
     )

@@ -7,9 +7,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ham_rc_msgs</exec_depend>
   <exec_depend>ham_rc_msgs_py</exec_depend>
   <exec_depend>ham_rc_plant</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -17,6 +17,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- ham-rc play of a bag recorded before ham_rc_msgs also needs diagnostic_msgs (its records' type), imported by name -->
   <!-- rosbags (bag reading and writing): no rosdep key; installed from PyPI, pinned in requirements.lock -->
   <!-- distributed (ham-rc sweep on a Dask cluster, imported only with scheduler given): no rosdep key; installed from PyPI, pinned in requirements.lock -->
 

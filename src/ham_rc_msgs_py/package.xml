@@ -2,16 +2,15 @@
 <package format="3">
   <name>ham_rc_msgs_py</name>
   <version>0.1.0</version>
-  <description>ham_rc message layer: topic names, QoS profiles and conversions to standard ROS 2 messages (pure Python, no custom interfaces).</description>
+  <description>ham_rc message layer: topic names, QoS profiles, the parameter schema, bags, and conversions between numpy and the ham_rc_msgs interfaces (pure Python).</description>
   <maintainer email="dev@ham-rc.invalid">ham_rc developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ham_rc_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (bag reading and writing): no rosdep key; installed from PyPI, pinned in requirements.lock -->

@@ -19,8 +19,8 @@ setup(
     maintainer='ham_rc developers',
     maintainer_email='dev@ham-rc.invalid',
     description=(
-        'ham_rc message layer: topic names, QoS profiles and conversions to standard ROS '
-        '2 messages (pure Python, no custom interfaces).'
+        'ham_rc message layer: topic names, QoS profiles, the parameter schema, bags, and '
+        'conversions between numpy and the ham_rc_msgs interfaces (pure Python).'
     ),
     license='Apache-2.0',
     entry_points={'console_scripts': []},

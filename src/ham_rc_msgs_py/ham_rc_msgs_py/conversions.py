@@ -16,8 +16,8 @@ The project's own interfaces are the typed messages of the ``ham_rc_msgs`` packa
   dict; an incomplete period's cost is NaN in a message and None in a dict.
 * a sample is a ``sensor_msgs/JointState`` stamped ``epoch + n / rate`` exactly.
 
-Decoding accepts rclpy messages and the messages rosbags deserializes from a bag alike (same
-field names). Anything malformed (a wrong type, an unknown enumeration value, a period < 1, a
+Decoding accepts rclpy messages and the messages rosbags or mcap_ros2 decode from a bag alike
+(same field names). Anything malformed (a wrong type, an unknown enumeration value, a period < 1, a
 non-finite bound, an effort of the wrong length, ...) raises :class:`MessageError`, one line.
 """
 
@@ -87,10 +87,14 @@ for _cls in (PeriodPlan, PeriodReport):  # one phase enumeration in three messag
 
 
 def msgtype_of(msg: Any) -> str:
-    """``pkg/msg/Name`` of an rclpy message or of a message rosbags deserialized."""
+    """``pkg/msg/Name`` of an rclpy message, or of one that rosbags or mcap_ros2 decoded."""
     msgtype = getattr(type(msg), "__msgtype__", None)  # rosbags
     if isinstance(msgtype, str):
         return msgtype
+    base = getattr(type(msg), "_type", None)  # mcap_ros2: "pkg/Name"
+    if isinstance(base, str) and base.count("/") == 1:
+        pkg, name = base.split("/")
+        return f"{pkg}/msg/{name}"
     pkg = type(msg).__module__.split(".")[0]
     return f"{pkg}/msg/{type(msg).__name__}"
 

@@ -35,18 +35,18 @@ SUPERVISOR_NODE = "supervisor"
 JOINT_STATES = "/joint_states"
 #: rosgraph_msgs/Clock, plant → all, in sim time only.
 CLOCK = "/clock"
-#: std_msgs/Float64MultiArray, learner → plant: the feed-forward ū of one period
-#: (see :mod:`ham_rc_msgs_py.conversions` for the header in the padding).
+#: ham_rc_msgs/Feedforward, learner → plant: the feed-forward ū of one period.
 FEEDFORWARD = "/ham_rc/feedforward"
-#: diagnostic_msgs/DiagnosticStatus, plant → learner, supervisor: period started / rest ended.
+#: ham_rc_msgs/PlantEvent, plant → learner, supervisor: period started, rest ended, input
+#: rejected or clipped, watchdog.
 PLANT_EVENTS = "/ham_rc/plant_events"
-#: diagnostic_msgs/DiagnosticStatus, supervisor → learner: what the next period applies.
+#: ham_rc_msgs/PeriodPlan, supervisor → learner: what the next period applies.
 PLAN = "/ham_rc/plan"
-#: diagnostic_msgs/DiagnosticStatus, learner → supervisor: cost and completeness of a period.
+#: ham_rc_msgs/PeriodResult, learner → supervisor: cost and completeness of a period.
 PERIOD_RESULT = "/ham_rc/period_result"
-#: diagnostic_msgs/DiagnosticStatus, supervisor → all: one row of periods.csv per period.
+#: ham_rc_msgs/PeriodReport, supervisor → all: one row of periods.csv per period.
 PERIOD_REPORT = "/ham_rc/period_report"
-#: diagnostic_msgs/DiagnosticStatus, supervisor → all (latched): idle/running/stopped/....
+#: ham_rc_msgs/SupervisorState, supervisor → all (latched): idle/running/stopped/....
 SUPERVISOR_STATE = "/ham_rc/supervisor_state"
 
 
