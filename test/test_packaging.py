@@ -1,8 +1,13 @@
-"""Packaging checks for the three ament_python packages in src/.
+"""Packaging checks for the four packages in src/: three ament_python, one ament_cmake.
 
 * package.xml (format 3) and setup.py/setup.cfg agree with each other and with
-  the dependencies the code needs;
-* a colcon build lays the executables out where ``ros2 run`` finds them.
+  the dependencies the code needs; ham_rc_msgs (ament_cmake, rosidl) is an interface
+  package whose CMakeLists.txt generates every .msg in msg/;
+* a colcon build of src/ (with the venv as the ROS underlay, as /opt/ros/jazzy on a
+  ROS machine) builds all four and lays the executables out where ``ros2 run`` finds
+  them, and the interfaces where ``ros2 interface show`` looks for them;
+* ``make bootstrap`` installed ham_rc_msgs into the venv the same way, so it imports
+  without sourcing anything.
 
 The helpers ``colcon_build``, ``colcon_env``, ``resolve_ros2_run_executable``
 and the session fixture ``colcon_install`` (one build per test run) are meant
@@ -38,6 +43,10 @@ PACKAGES = {
     'ham_rc_plant': dict(executables={'plant'}),
     'ham_rc_learner': dict(executables={'learner', 'supervisor', 'recorder', 'ham-rc'}),
 }
+#: The interface package (ament_cmake) and its messages.
+MSGS = 'ham_rc_msgs'
+MESSAGES = ('Feedforward', 'PeriodPlan', 'PeriodReport', 'PeriodResult', 'PlantEvent',
+            'SupervisorState')
 
 #: The rosdep key of each third-party module the code may import (import name -> key). The
 #: dependencies a package.xml must declare are derived from the package's imports through it.
@@ -90,6 +99,10 @@ def colcon_build(workspace, env=None):
     env = dict(os.environ if env is None else env)
     env['COLCON_HOME'] = str(workspace / 'colcon_home')  # ignore ~/.colcon
     env['PATH'] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
+    # The underlay: the venv holds ROS 2 Jazzy (wheels), as /opt/ros/jazzy/setup.bash would
+    # put it on these paths; ament_cmake and rosidl find their packages there.
+    for var in ('AMENT_PREFIX_PATH', 'CMAKE_PREFIX_PATH'):
+        env[var] = os.pathsep.join(p for p in (sys.prefix, env.get(var, '')) if p)
     result = subprocess.run(cmd, cwd=workspace, env=env, stdin=subprocess.DEVNULL,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, timeout=600)
@@ -247,3 +260,93 @@ def test_colcon_installs_the_urdfs(colcon_install):
                          capture_output=True, text=True, check=True).stdout.split()
     assert Path(out[0]).is_relative_to(colcon_install)  # the installed copy, not src/
     assert Path(out[1]) == share
+
+
+# --------------------------------------------------------------------------
+# the interface package
+
+def test_ham_rc_msgs_is_an_interface_package():
+    root = ET.parse(SRC / MSGS / 'package.xml').getroot()
+    assert root.tag == 'package' and root.get('format') == '3'
+    assert root.findtext('name') == MSGS and root.findtext('version') == VERSION
+    assert root.findtext('license') == 'Apache-2.0'
+    assert root.find('maintainer').get('email') == 'dev@ham-rc.invalid'
+    assert root.findtext('export/build_type') == 'ament_cmake'
+    assert {e.text for e in root.findall('buildtool_depend')} == {
+        'ament_cmake', 'rosidl_default_generators'}
+    assert {e.text for e in root.findall('depend')} == {'std_msgs'}  # std_msgs/Header
+    assert {e.text for e in root.findall('exec_depend')} == {'rosidl_default_runtime'}
+    assert root.findtext('member_of_group') == 'rosidl_interface_packages'
+    cmake = (SRC / MSGS / 'CMakeLists.txt').read_text()
+    assert f'project({MSGS})' in cmake and 'rosidl_generate_interfaces(' in cmake
+    listed = sorted(line.strip().strip('"') for line in cmake.splitlines()
+                    if line.strip().startswith('"msg/'))
+    assert listed == sorted(f'msg/{m}.msg' for m in MESSAGES)
+    assert sorted(p.name for p in (SRC / MSGS / 'msg').iterdir()) == sorted(
+        f'{m}.msg' for m in MESSAGES)
+
+
+def ros2_interface_show(msgtype, ament_prefix_path):
+    """The text ``ros2 interface show <msgtype>`` prints: like ros2interface (via
+    rosidl_runtime_py), the package's ``rosidl_interfaces`` entry in the ament index must
+    list the file, and the file is ``<share>/<pkg>/msg/<Name>.msg``."""
+    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.resources import get_resource
+
+    pkg, kind, name = msgtype.split('/')
+    with _environ(AMENT_PREFIX_PATH=ament_prefix_path):
+        content, _ = get_resource('rosidl_interfaces', pkg)
+        assert f'{kind}/{name}.msg' in content.splitlines(), content
+        return Path(get_package_share_directory(pkg), kind, f'{name}.msg').read_text()
+
+
+def _import_ham_rc_msgs(env):
+    """In a fresh interpreter: where ham_rc_msgs comes from, and a PeriodReport through CDR."""
+    code = ('import ham_rc_msgs, math\n'
+            'from ham_rc_msgs.msg import PeriodReport\n'
+            'from rclpy.serialization import deserialize_message, serialize_message\n'
+            'm = PeriodReport(period=3, phase=PeriodReport.PHASE_PERTURBED, cost=0.25)\n'
+            'back = deserialize_message(serialize_message(m), PeriodReport)\n'
+            'assert (back.period, back.phase, back.cost) == (3, 1, 0.25), back\n'
+            'print(ham_rc_msgs.__file__)\n')
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         stdin=subprocess.DEVNULL, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return Path(out.stdout.strip())
+
+
+def test_bootstrap_installed_ham_rc_msgs_into_the_venv():
+    """``make bootstrap`` built ham_rc_msgs into the venv: importable, its typesupport
+    libraries loadable, with nothing sourced (no AMENT_PREFIX_PATH, PYTHONPATH or
+    LD_LIBRARY_PATH), and laid out where the ament index of a ROS install has it."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'LD_LIBRARY_PATH', 'CMAKE_PREFIX_PATH',
+                        '_ROS_WHEELS_BOOTSTRAP_COMPLETE')}
+    where = _import_ham_rc_msgs(env)
+    assert where.is_relative_to(Path(sys.prefix, 'lib')), where
+    share = Path(sys.prefix, 'share')
+    assert (share / 'ament_index' / 'resource_index' / 'packages' / MSGS).is_file()
+    for name in MESSAGES:
+        text = (SRC / MSGS / 'msg' / f'{name}.msg').read_text()
+        assert (share / MSGS / 'msg' / f'{name}.msg').read_text() == text, name
+        assert ros2_interface_show(f'{MSGS}/msg/{name}', sys.prefix) == text
+    out = subprocess.run([str(VENV_BIN / 'ham-rc'), '--help'], env=env, capture_output=True,
+                         text=True, stdin=subprocess.DEVNULL, timeout=120)
+    assert out.returncode == 0 and 'usage: ham-rc' in out.stdout, out.stderr
+
+
+@pytest.mark.slow
+def test_colcon_build_installs_the_interfaces(colcon_install):
+    """On a ROS machine ``colcon build --base-paths src`` builds ham_rc_msgs too: after
+    sourcing the install, ``ros2 interface show ham_rc_msgs/msg/PeriodReport`` finds it and
+    Python imports the workspace's build of it."""
+    prefix = colcon_install / MSGS
+    assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / MSGS).is_file()
+    env = colcon_env(colcon_install)
+    assert str(prefix) in env['AMENT_PREFIX_PATH'].split(os.pathsep)
+    for name in MESSAGES:
+        text = (SRC / MSGS / 'msg' / f'{name}.msg').read_text()
+        assert ros2_interface_show(f'{MSGS}/msg/{name}', env['AMENT_PREFIX_PATH']) == text
+    env.pop('_ROS_WHEELS_BOOTSTRAP_COMPLETE', None)
+    where = _import_ham_rc_msgs(env)
+    assert where.is_relative_to(prefix), where
