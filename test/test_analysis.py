@@ -405,6 +405,10 @@ def test_a_legacy_clipped_rejection_is_read_as_input_clipped() -> None:
     assert legacy_record(refused)[0] == "input_rejected"
     assert legacy_record(record("report", period="2", phase="base", cost="", excess_time_s="0.5",
                                 t0_s="4.0", max_periods="3"))[1]["cost"] is None
+    trip = record("watchdog", period="2", sample="900", reason="period aborted: |θ| = 7 rad")
+    assert legacy_record(trip)[1]["aborted"] is True
+    slow = record("watchdog", period="2", sample="900", reason="‖x‖ not below b", aborted="false")
+    assert legacy_record(slow)[1]["aborted"] is False
     with pytest.raises(MessageError, match="report record misses t0_s"):
         legacy_record(record("report", period="2", phase="base", cost="", excess_time_s="0.5",
                              max_periods="3"))

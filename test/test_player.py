@@ -130,7 +130,7 @@ def test_saturation_clip_and_refuse() -> None:
     clip = PeriodPlayer(plant(), N, input_limit=(5.0, 5.0), input_policy="clip")
     assert clip.offer(Command(1, 0.05, swing(20.0)))
     assert np.max(np.abs(clip.pending[1].u)) == 5.0
-    assert any(f["period"] == 1 for _, f in clip.outbox), "the clipping is reported"
+    assert [(k, f["period"]) for k, f in clip.outbox] == [("input_clipped", 1)], "reported"
     refuse = PeriodPlayer(plant(), N, input_limit=(5.0, 5.0), input_policy="refuse")
     assert refuse.offer(Command(1, 0.05, swing(20.0))) is False
     assert "policy refuse" in refuse.outbox[0][1]["reason"] and not refuse.pending

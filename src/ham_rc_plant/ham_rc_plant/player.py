@@ -3,8 +3,9 @@
 :class:`PeriodPlayer` keeps the commands offered for coming periods, starts the next one at the
 first sample where the rest condition ‖x‖ < b (eq. 8) holds, plays its ū (ū ≡ 0 outside
 periods), saturates (an ``input_clipped`` event) or refuses (``input_rejected``) ū beyond
-``input_limit``, and queues the events the node publishes. Its watchdog aborts a period whose |θ| or |θ̇| leaves the limits (ū ≡ 0, queue
-dropped, later plans refused) and reports a rest longer than ``max_rest_samples``.
+``input_limit``, and queues the events the node publishes. Its watchdog aborts a period whose
+|θ| or |θ̇| leaves the limits (ū ≡ 0, queue dropped, later plans refused) and reports a rest
+longer than ``max_rest_samples``.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ strings (floats with ``repr``; "" for none; ``true``/``false``); the feed-forwar
 ``std_msgs/Float64MultiArray`` whose ``layout.data_offset`` values at the front of ``data``
 were a header ``[period, error_bound, phase_code, n_samples]``, then ``samples × joints``
 row-major. A clipped input was an ``input_rejected`` record whose reason began with
-"clipped"; it is read as the ``input_clipped`` event it is now.
+"clipped"; it is read as the ``input_clipped`` event it is now. A ``watchdog`` record without
+``aborted`` (the earliest ones) is aborted if its reason says "period aborted".
 
 :func:`legacy_record` and :func:`legacy_feedforward` decode them into the same records and
 :class:`~ham_rc_msgs_py.conversions.Feedforward` as the typed messages give, so analysis
@@ -136,6 +137,13 @@ def legacy_record(msg: Any) -> tuple[str, dict[str, Any]]:
             raise MessageError(f"{msg.name}.{key}: {exc}") from None
     if msg.name == "input_rejected" and fields["reason"].startswith("clipped"):
         return "input_clipped", fields
+    if msg.name == "watchdog":  # "aborted" came late; before, the reason said it
+        said = fields["reason"].startswith("period aborted")
+        text = raw.get("aborted", "true" if said else "false")
+        try:
+            fields["aborted"] = _bool(text)
+        except ValueError as exc:
+            raise MessageError(f"watchdog.aborted: {exc}") from None
     return msg.name, fields
 
 
