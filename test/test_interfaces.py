@@ -1,0 +1,163 @@
+"""The ham_rc_msgs interfaces and their conversions (no DDS: messages are only serialized).
+
+* the enumerations of ``ham_rc_msgs_py.conversions`` are the constants of the .msg files;
+* every record kind and the feed-forward (n joints, row-major) survive CDR unchanged, through
+  rclpy and through rosbags with the definitions a bag carries;
+* the definition and RIHS01 hash a bag stores for a ham_rc_msgs type are rosidl's own;
+* malformed messages are refused with a one-line MessageError naming the defect.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from ham_rc_msgs import msg as ham_msgs
+from ham_rc_msgs_py import bag
+from ham_rc_msgs_py.bag.layout import msgdef_from_share
+from ham_rc_msgs_py.conversions import (
+    ACTION_CODES,
+    EVENT_CODES,
+    PHASE_CODES,
+    RECORD_FIELDS,
+    STATE_CODES,
+    Feedforward,
+    MessageError,
+    feedforward_from_msg,
+    feedforward_to_msg,
+    record_from_msg,
+    record_to_msg,
+)
+
+HAM_TYPES = sorted(t for t in set(bag.TOPIC_TYPES.values()) if t.startswith('ham_rc_msgs/'))
+SHARE = Path(sys.prefix) / 'share' / 'ham_rc_msgs' / 'msg'
+
+#: One record of every kind, as the nodes publish them.
+RECORDS = {
+    'plan': {'period': 4, 'phase': 'perturbed', 'action': 'perturb', 'base': 3,
+             'perturbed': None, 'gain': 0.0, 'epsilon': 1.0, 'error_bound': 0.02},
+    'result': {'period': 4, 'cost': None, 'complete': False, 'samples': 3998},
+    'report': {'period': 4, 'phase': 'perturbed', 'cost': 0.1 + 0.2, 'excess_time_s': 1.141,
+               't0_s': 13.5, 'max_periods': 60},
+    'state': {'state': 'degraded', 'period': 4, 'frozen_at': None, 'detail': 'learner lost'},
+    'period_started': {'period': 4, 'start_sample': 13500, 'epoch_ns': 1_765_432_100_000_000_000,
+                       'rate_hz': 1000.0, 'n_samples': 4000},
+    'rest_ended': {'period': 4, 'start_sample': 13500, 'end_sample': 17500,
+                   'ready_sample': 18641, 'epoch_ns': 0, 'rate_hz': 1000.0},
+    'input_rejected': {'period': 0, 'reason': 'feed-forward names no joints'},
+    'input_clipped': {'period': 5, 'reason': 'clipped to input_limit [1.0, 1.0] (policy clip)'},
+    'watchdog': {'period': None, 'sample': 12, 'aborted': False, 'reason': 'rest too long'},
+}
+
+
+def test_enumerations_are_the_msg_constants():
+    assert PHASE_CODES == {'base': 0, 'perturbed': 1, 'frozen': 2}
+    for cls in (ham_msgs.Feedforward, ham_msgs.PeriodPlan, ham_msgs.PeriodReport):
+        assert (cls.PHASE_BASE, cls.PHASE_PERTURBED, cls.PHASE_FROZEN) == (0, 1, 2)
+    assert ACTION_CODES == {'initial': ham_msgs.PeriodPlan.ACTION_INITIAL,
+                            'perturb': ham_msgs.PeriodPlan.ACTION_PERTURB,
+                            'update': ham_msgs.PeriodPlan.ACTION_UPDATE,
+                            'replay': ham_msgs.PeriodPlan.ACTION_REPLAY}
+    event = ham_msgs.PlantEvent
+    assert EVENT_CODES == {'period_started': event.PERIOD_STARTED, 'rest_ended': event.REST_ENDED,
+                           'input_rejected': event.INPUT_REJECTED,
+                           'input_clipped': event.INPUT_CLIPPED, 'watchdog': event.WATCHDOG}
+    assert len(set(STATE_CODES.values())) == len(STATE_CODES) == 7
+    assert sorted(RECORDS) == sorted(RECORD_FIELDS)
+
+
+def test_bag_definitions_and_hashes_are_rosidls():
+    """What the recorder stores per ham_rc_msgs type: the installed .msg as written, its
+    dependencies after MSG: lines, and the RIHS01 hash rosidl generated (its .json)."""
+    for msgtype in HAM_TYPES:
+        name = msgtype.rsplit('/', 1)[1]
+        msgdef, rihs01 = msgdef_from_share(msgtype)
+        assert msgdef.startswith((SHARE / f'{name}.msg').read_text())
+        hashes = json.loads((SHARE / f'{name}.json').read_text())['type_hashes']
+        assert rihs01 == next(h['hash_string'] for h in hashes if h['type_name'] == msgtype)
+        fields = get_types_from_msg(msgdef, msgtype)[msgtype][1]
+        ours = getattr(ham_msgs, name).get_fields_and_field_types()
+        assert [f for f, _ in fields] == list(ours), msgtype
+
+
+@pytest.mark.parametrize('kind', sorted(RECORDS))
+def test_record_round_trips_through_cdr(kind):
+    msg = record_to_msg(kind, RECORDS[kind])
+    assert record_from_msg(msg) == (kind, RECORDS[kind])
+    back = deserialize_message(serialize_message(msg), type(msg))
+    assert record_from_msg(back) == (kind, RECORDS[kind])
+    msgtype = f'ham_rc_msgs/msg/{type(msg).__name__}'
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(msgdef_from_share(msgtype)[0], msgtype))
+    decoded = store.deserialize_cdr(serialize_message(msg), msgtype)
+    assert record_from_msg(decoded) == (kind, RECORDS[kind])
+
+
+def test_feedforward_carries_n_joints_row_major():
+    names = tuple(f'joint{j + 1}' for j in range(6))  # a UR5-like arm
+    u = np.arange(7 * 6, dtype=float).reshape(7, 6) / 10
+    msg = feedforward_to_msg(Feedforward(3, 0.01, 'base', u, names, 500.0, 1_234_567_890))
+    assert (msg.n_samples, list(msg.joint_names), msg.rate_hz) == (7, list(names), 500.0)
+    assert msg.effort[2 * 6 + 5] == u[2, 5]  # effort[k * n + j]: sample k, joint j
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 234_567_890)
+    back = feedforward_from_msg(deserialize_message(serialize_message(msg), type(msg)),
+                                names, 7, 500.0)
+    assert (back.period, back.phase, back.error_bound, back.joint_names) == (3, 'base', 0.01, names)
+    assert back.stamp_ns == 1_234_567_890 and np.array_equal(back.u, u)
+
+
+def _ff(**changes):
+    msg = feedforward_to_msg(Feedforward(2, 0.02, 'base', np.zeros((4, 2)), ('a', 'b'), 100.0))
+    for key, value in changes.items():
+        setattr(msg, key, value)
+    return msg
+
+
+@pytest.mark.parametrize('msg,expected,words', [
+    (_ff(), dict(joint_names=('b', 'a')), "for joints ['a', 'b'], expected ['b', 'a']"),
+    (_ff(), dict(n_samples=5), 'n_samples 4, expected 5'),
+    (_ff(), dict(rate_hz=1000.0), 'rate_hz 100.0, expected 1000'),
+    (_ff(effort=[0.0] * 7), {}, '7 effort values, expected n_samples × joints = 4 × 2'),
+    (_ff(phase=3), {}, 'phase 3 unknown'),
+    (_ff(period=0), {}, 'period must be >= 1'),
+    (_ff(error_bound=math.inf), {}, 'error bound must be positive'),
+    (_ff(joint_names=[], effort=[]), {}, 'names no joints'),
+    (ham_msgs.PeriodReport(), {}, 'not a ham_rc_msgs/msg/Feedforward'),
+])
+def test_malformed_feedforward_is_refused(msg, expected, words):
+    with pytest.raises(MessageError, match='.') as info:
+        feedforward_from_msg(msg, **expected)
+    assert words in str(info.value) and '\n' not in str(info.value)
+
+
+@pytest.mark.parametrize('msg,words', [
+    (ham_msgs.PlantEvent(kind=7, period=1), 'plant event kind 7 unknown'),
+    (ham_msgs.PlantEvent(kind=ham_msgs.PlantEvent.PERIOD_STARTED, period=1, rate_hz=1000.0),
+     'period_started.n_samples: must be >= 1'),
+    (ham_msgs.PeriodPlan(period=1, phase=9), 'plan.phase: unknown code 9'),
+    (ham_msgs.PeriodPlan(period=1, gain=math.nan, epsilon=1.0, error_bound=0.02),
+     'plan.gain: must be a finite number >= 0'),
+    (ham_msgs.PeriodReport(period=1, excess_time_s=math.inf), 'report.excess_time_s: must be'),
+    (ham_msgs.SupervisorState(state=42), 'state.state: unknown code 42'),
+    (ham_msgs.PeriodResult(period=2, cost=math.nan, complete=True), 'cost None but complete'),
+    (ham_msgs.Feedforward(), 'ham_rc_msgs/msg/Feedforward is not a ham_rc record'),
+])
+def test_malformed_record_is_refused(msg, words):
+    with pytest.raises(MessageError) as info:
+        record_from_msg(msg)
+    assert words in str(info.value) and '\n' not in str(info.value)
+
+
+def test_record_to_msg_refuses_what_it_cannot_encode():
+    with pytest.raises(MessageError, match='report record misses t0_s'):
+        record_to_msg('report', {k: v for k, v in RECORDS['report'].items() if k != 't0_s'})
+    with pytest.raises(MessageError, match="unknown value 'sideways'"):
+        record_to_msg('report', {**RECORDS['report'], 'phase': 'sideways'})
+    with pytest.raises(MessageError, match='unknown record kind'):
+        record_to_msg('input_refused', {})
