@@ -41,8 +41,10 @@ SHARE = Path(sys.prefix) / 'share' / 'ham_rc_msgs' / 'msg'
 #: One record of every kind, as the nodes publish them.
 RECORDS = {
     'plan': {'period': 4, 'phase': 'perturbed', 'action': 'perturb', 'base': 3,
-             'perturbed': None, 'gain': 0.0, 'epsilon': 1.0, 'error_bound': 0.02},
-    'result': {'period': 4, 'cost': None, 'complete': False, 'samples': 3998},
+             'perturbed': None, 'gain': 0.0, 'epsilon': 1.0, 'error_bound': 0.02,
+             'trial': None, 'amplitude': [5.0, 2.5], 'conjugate': False},
+    'result': {'period': 4, 'cost': None, 'complete': False, 'samples': 3998, 'step': None,
+               'epsilon': 0.0125},
     'report': {'period': 4, 'phase': 'perturbed', 'cost': 0.1 + 0.2, 'excess_time_s': 1.141,
                't0_s': 13.5, 'max_periods': 60},
     'state': {'state': 'degraded', 'period': 4, 'frozen_at': None, 'detail': 'learner lost'},
@@ -57,13 +59,18 @@ RECORDS = {
 
 
 def test_enumerations_are_the_msg_constants():
-    assert PHASE_CODES == {'base': 0, 'perturbed': 1, 'frozen': 2}
+    from ham_rc_learner.core.plans import Action, Phase
+
+    assert PHASE_CODES == {'base': 0, 'perturbed': 1, 'frozen': 2, 'trial': 3}
+    assert set(PHASE_CODES) == {p.value for p in Phase}  # every phase of the core travels
     for cls in (ham_msgs.Feedforward, ham_msgs.PeriodPlan, ham_msgs.PeriodReport):
-        assert (cls.PHASE_BASE, cls.PHASE_PERTURBED, cls.PHASE_FROZEN) == (0, 1, 2)
-    assert ACTION_CODES == {'initial': ham_msgs.PeriodPlan.ACTION_INITIAL,
-                            'perturb': ham_msgs.PeriodPlan.ACTION_PERTURB,
-                            'update': ham_msgs.PeriodPlan.ACTION_UPDATE,
-                            'replay': ham_msgs.PeriodPlan.ACTION_REPLAY}
+        assert (cls.PHASE_BASE, cls.PHASE_PERTURBED, cls.PHASE_FROZEN, cls.PHASE_TRIAL) == (
+            0, 1, 2, 3)
+    plan = ham_msgs.PeriodPlan
+    assert ACTION_CODES == {'initial': plan.ACTION_INITIAL, 'perturb': plan.ACTION_PERTURB,
+                            'update': plan.ACTION_UPDATE, 'replay': plan.ACTION_REPLAY,
+                            'trial': plan.ACTION_TRIAL, 'line': plan.ACTION_LINE}
+    assert set(ACTION_CODES) == {a.value for a in Action}
     event = ham_msgs.PlantEvent
     assert EVENT_CODES == {'period_started': event.PERIOD_STARTED, 'rest_ended': event.REST_ENDED,
                            'input_rejected': event.INPUT_REJECTED,
@@ -124,7 +131,7 @@ def _ff(**changes):
     (_ff(), dict(n_samples=5), 'n_samples 4, expected 5'),
     (_ff(), dict(rate_hz=1000.0), 'rate_hz 100.0, expected 1000'),
     (_ff(effort=[0.0] * 7), {}, '7 effort values, expected n_samples × joints = 4 × 2'),
-    (_ff(phase=3), {}, 'phase 3 unknown'),
+    (_ff(phase=4), {}, 'phase 4 unknown'),
     (_ff(period=0), {}, 'period must be >= 1'),
     (_ff(error_bound=math.inf), {}, 'error bound must be positive'),
     (_ff(joint_names=[], effort=[]), {}, 'names no joints'),
@@ -146,6 +153,10 @@ def test_malformed_feedforward_is_refused(msg, expected, words):
     (ham_msgs.PeriodReport(period=1, excess_time_s=math.inf), 'report.excess_time_s: must be'),
     (ham_msgs.SupervisorState(state=42), 'state.state: unknown code 42'),
     (ham_msgs.PeriodResult(period=2, cost=math.nan, complete=True), 'cost None but complete'),
+    (ham_msgs.PeriodPlan(period=1, epsilon=1.0, error_bound=0.02, amplitude=[5.0, -1.0]),
+     'plan.amplitude: must be positive finite torques'),
+    (ham_msgs.PeriodResult(period=2, cost=1.0, complete=True, step=math.inf, epsilon=math.nan),
+     'result.step: must be finite'),
     (ham_msgs.Feedforward(), 'ham_rc_msgs/msg/Feedforward is not a ham_rc record'),
 ])
 def test_malformed_record_is_refused(msg, words):
@@ -161,3 +172,8 @@ def test_record_to_msg_refuses_what_it_cannot_encode():
         record_to_msg('report', {**RECORDS['report'], 'phase': 'sideways'})
     with pytest.raises(MessageError, match='unknown record kind'):
         record_to_msg('input_refused', {})
+    # the fields only the modes beyond the paper set may be left out
+    paper_plan = {k: RECORDS['plan'][k] for k in RECORDS['plan']
+                  if k not in ('trial', 'amplitude', 'conjugate')}
+    assert record_from_msg(record_to_msg('plan', paper_plan))[1] == {
+        **paper_plan, 'trial': None, 'amplitude': [], 'conjugate': False}
