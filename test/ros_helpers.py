@@ -258,6 +258,21 @@ class StackListener:
         assert response.success, response.message
         return json.loads(response.message)
 
+    # -- lifecycle (the services `ros2 lifecycle` uses) -------------------------------------
+    def lifecycle_state(self, node: str = 'plant') -> str:
+        """The label of ``/<node>/get_state`` (unconfigured, inactive, active, finalized)."""
+        from lifecycle_msgs.srv import GetState
+
+        return str(self.call(GetState, f'/{node}/get_state').current_state.label)
+
+    def change_state(self, node: str, transition: str) -> bool:
+        """``/<node>/change_state`` with a transition label (configure, activate, …)."""
+        from lifecycle_msgs.msg import Transition
+        from lifecycle_msgs.srv import ChangeState
+
+        request = ChangeState.Request(transition=Transition(label=transition))
+        return bool(self.call(ChangeState, f'/{node}/change_state', request).success)
+
     # -- parameters (the services `ros2 param` uses) ----------------------------------------
     def set_parameters(self, node: str, **values: Any) -> list[Any]:
         """SetParameters on ``/<node>/set_parameters``; return the SetParametersResult list."""

@@ -706,6 +706,11 @@ def test_divergent_gain_trips_watchdog_fault_then_frozen_replay(launch):
                                        err_msg=f'sample {n}')
         assert not ros.nonfinite
 
+        # The fault deactivated the plant (lifecycle, as ros2_control hardware): it refuses
+        # inputs until activated again, through the standard lifecycle service.
+        assert ros.lifecycle_state('plant') == 'inactive'
+        assert ros.change_state('plant', 'activate')
+        assert ros.lifecycle_state('plant') == 'active'
         # `start` replays the last accepted input, learning frozen.
         response = ros.trigger(f'/{SUPERVISOR}/start')
         assert response.success and f'period {d + 1}' in response.message, response.message

@@ -144,8 +144,39 @@ def test_divergence_aborts_at_once_and_revokes_the_queue() -> None:
     trip = next(f for k, f in events if k == "watchdog")
     assert trip["period"] == 1 and trip["aborted"] is True and trip["sample"] < N
     assert not player.pending and "period_started" not in kinds(events)[1:]
+    assert player.faulted and not player.active
+    assert player.offer(Command(3, 0.02, swing())) is False  # inactive after a fault
+    player.activate()
     assert player.offer(Command(2, 0.02, swing())) is False  # planned before the trip
-    assert player.offer(Command(3, 0.02, swing())) is True  # a new plan is taken
+    assert player.offer(Command(3, 0.02, swing())) is False  # offered before the activation
+    assert player.offer(Command(4, 0.02, swing())) is True  # a plan made afterwards is taken
+
+
+def test_a_command_that_arrives_after_a_fault_is_refused() -> None:
+    """The race of a rest timeout: the next plan was made before the fault, its input arrives
+    after the plant revoked its queue. It must not play."""
+    player = PeriodPlayer(plant(), N, max_rest_samples=50)
+    player.offer(Command(1, 1e-6, swing()))
+    events = run(player, 3 * N)
+    assert [f["aborted"] for k, f in events if k == "watchdog"] == [False]
+    assert player.offer(Command(2, 1e-6, swing())) is False
+    assert "after a fault" in player.outbox[-1][1]["reason"]
+
+
+def test_deactivate_finishes_the_period_then_rests_and_activate_resumes() -> None:
+    player = PeriodPlayer(plant(), N)
+    player.offer(Command(1, 0.02, swing()))
+    player.offer(Command(2, 0.02, swing()))
+    run(player, N // 2)
+    player.deactivate()  # in mid-period 1
+    events = run(player, 10 * N)
+    assert [f["period"] for k, f in events if k == "period_started"] == []
+    assert any(k == "rest_ended" and f["period"] == 1 for k, f in events), "1 played to its end"
+    assert player.plant.norm() < 0.02 and player.current_input() == (0.0, 0.0)
+    assert 2 in player.pending  # kept, checked, for after the activation
+    player.activate()
+    events = run(player, 2 * N)
+    assert [f["period"] for k, f in events if k == "period_started"] == [2]
 
 
 def test_a_rest_too_long_is_reported_once_and_revokes_the_queue() -> None:

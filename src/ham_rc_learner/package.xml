@@ -7,6 +7,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>ham_rc_msgs</exec_depend>
   <exec_depend>ham_rc_msgs_py</exec_depend>
   <exec_depend>ham_rc_plant</exec_depend>

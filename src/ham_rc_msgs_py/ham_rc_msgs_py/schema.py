@@ -103,6 +103,8 @@ SCHEMA: tuple[Param, ...] = (
        upper=99),
     _P("clock_every", "int", 10, "sim time: publish /clock every this many samples", owner="plant",
        lower=1),
+    _P("auto_activate", "bool", True, "configure and activate the (lifecycle) plant at start; "
+       "false: wait for the lifecycle transitions (ham-rc run drives them)", owner="plant"),
     _P("timing_report", "str", "", "real time: write the sample timing statistics (JSON) to this "
        "file on exit ('' = none)", owner="plant"),
     _P("input_limit", "float[]", [500.0, 500.0],

@@ -1,5 +1,12 @@
 """The plant-simulator node: the arm with PD pre-feedback, one JointState per sample.
 
+A managed (lifecycle) node, as hardware components are in ros2_control: it publishes joint
+states in every state; only when *active* does it play feed-forward, otherwise it holds the arm
+at rest with ū = 0. Deactivation lets the current period play to its end, then rests; a fault
+(the watchdog) deactivates it, and it refuses every input until it is activated again.
+With ``auto_activate`` (the default) it configures and activates itself at start; ``ham-rc
+run`` instead drives the transitions through the standard lifecycle services.
+
 It plays the feed-forward it is given through :class:`~ham_rc_plant.player.PeriodPlayer` (all
 the logic; this is the ROS adapter), and refuses one made for other joints, another period
 length or another rate like any malformed one (an INPUT_REJECTED plant event). Real time: a
@@ -21,8 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
 from rclpy.duration import Duration
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt64
@@ -47,7 +56,7 @@ from ham_rc_plant.realtime import DeadlineClock
 __all__ = ["PlantNode", "main"]
 
 
-class PlantNode(Node):
+class PlantNode(LifecycleNode):
     """See the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -93,7 +102,55 @@ class PlantNode(Node):
             f"{n_samples} samples per period at {self.rate_hz:g} Hz, {mode}"
             + (f", waiting for acks of {', '.join(self.consumers)}" if self.consumers else "")
         )
+        # The player starts inactive: the node's lifecycle state is "unconfigured".
+        self.player.deactivate()
+        self.lifecycle_state = "unconfigured"
+        self._fault_pending = False  # set by the sample loop, handled on the executor thread
+        self.create_timer(
+            0.05, self._deactivate_on_fault, clock=RclClock(clock_type=ClockType.STEADY_TIME)
+        )
         self._thread.start()
+        if v["auto_activate"]:
+            self.trigger_configure()
+            self.trigger_activate()
+
+    # -- lifecycle (executor thread) ---------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.lifecycle_state = "inactive"
+        self.get_logger().info("configured (inactive: ū = 0 until activated)")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        with self._lock:
+            self.player.activate()
+            self._lock.notify_all()
+        self.lifecycle_state = "active"
+        self.get_logger().info("active: playing feed-forward")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        with self._lock:
+            self.player.deactivate()
+            self._lock.notify_all()
+        self.lifecycle_state = "inactive"
+        self.get_logger().info("inactive: the current period plays to its end, then ū = 0")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.lifecycle_state = "unconfigured"
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.lifecycle_state = "finalized"
+        return TransitionCallbackReturn.SUCCESS
+
+    def _deactivate_on_fault(self) -> None:
+        """A fault deactivates the plant (the transition runs here, on the executor thread)."""
+        if self._fault_pending:
+            self._fault_pending = False
+            if self.lifecycle_state == "active":
+                self.get_logger().error("fault: deactivated; activate again to play inputs")
+                self.trigger_deactivate()
 
     # -- callbacks (executor thread) --------------------------------------------------------
     def _on_feedforward(self, msg: Feedforward) -> None:
@@ -105,12 +162,8 @@ class PlantNode(Node):
             return
         with self._lock:
             accepted = self.player.offer(Command(ff.period, ff.error_bound, ff.u))
-            events = self._drain()
+            self._publish_events_locked()
             self._lock.notify_all()
-        for kind, fields in events:
-            if kind in ("input_rejected", "input_clipped"):
-                self.get_logger().warning(f"period {fields['period']}: {fields['reason']}")
-            self._publish_event(kind, fields)
         if accepted:
             self.get_logger().debug(f"feed-forward for period {ff.period} queued")
 
@@ -183,11 +236,7 @@ class PlantNode(Node):
             n = sample.index
             if self.consumers:
                 self._flow_control(n)
-            events = self._drain()
-        for kind, fields in events:
-            if kind == "watchdog":
-                self.get_logger().error(f"watchdog: {fields['reason']}")
-            self._publish_event(kind, fields)
+            self._publish_events_locked()
         stamp_ns = sample_stamp_ns(n, self.epoch_ns, self.rate_hz)
         if self.pub_clock is not None and n % self.clock_every == 0:
             self.pub_clock.publish(Clock(clock=time_msg(stamp_ns)))
@@ -227,7 +276,14 @@ class PlantNode(Node):
         return events
 
     def _publish_events_locked(self) -> None:
+        """Publish the player's events in the order it made them (call with the lock held:
+        the sample loop and the feed-forward callback both make events)."""
         for kind, fields in self._drain():
+            if kind == "watchdog":
+                self.get_logger().error(f"watchdog: {fields['reason']}")
+                self._fault_pending = True
+            elif kind in ("input_rejected", "input_clipped"):
+                self.get_logger().warning(f"period {fields['period']}: {fields['reason']}")
             self._publish_event(kind, fields)
 
     def _publish_event(self, kind: str, fields: dict[str, Any]) -> None:

@@ -73,6 +73,8 @@ class PeriodPlayer:
         self._limit = np.asarray(limit, dtype=float)
         self._zero = (0.0,) * n
         self.refuse_up_to = 0  # after a watchdog trip: periods <= this are refused
+        self.active = True  # plays the commands it is given (the plant node's "active" state)
+        self.faulted = False  # a fault deactivated it: every command is refused until activate()
         self.highest_offered = 0
         self._rest_reported = False
 
@@ -85,6 +87,8 @@ class PeriodPlayer:
         """Take the command of a coming period; refuse (and report) a bad or stale one."""
         reason = self._check(command)
         self.highest_offered = max(self.highest_offered, command.period)
+        if reason is None and self.faulted:
+            reason = "the plant is inactive after a fault (activate it to play again)"
         if reason is None and command.period <= self.refuse_up_to:
             reason = f"period {command.period} was planned before the watchdog tripped"
         if (
@@ -168,7 +172,7 @@ class PeriodPlayer:
                 )
                 self._revoke()  # a fault: nothing planned before it may play
             if self.ready:
-                command = self._take_next()
+                command = self._take_next() if self.active else None
                 if command is not None:
                     self.playing = _Playing(command, self.plant.index)
                     self.outbox.append(
@@ -233,9 +237,30 @@ class PeriodPlayer:
         self._revoke()
 
     def _revoke(self) -> None:
-        """After a fault: drop every queued command and refuse those planned before it."""
+        """After a fault: drop every queued command and refuse those planned before it.
+
+        The player is then inactive and refuses every command until :meth:`activate`: a command
+        planned before the fault but arriving after it is refused too.
+        """
         self.refuse_up_to = max(self.highest_offered, self.last_period or 0)
         self.pending.clear()
+        self.active = False
+        self.faulted = True
+
+    # -- the lifecycle (the plant node's managed states) ------------------------------------
+    def activate(self) -> None:
+        """Play commands again. After a fault, every command offered so far stays refused."""
+        if self.faulted:
+            self.refuse_up_to = max(self.refuse_up_to, self.highest_offered)
+            self.faulted = False
+        self.active = True
+
+    def deactivate(self) -> None:
+        """Start no new period: the current one plays to its end, then the arm rests at ū = 0.
+
+        Commands offered meanwhile are kept (and checked) and play after :meth:`activate`.
+        """
+        self.active = False
 
     def _close(self, p: _Playing) -> None:
         self.last_period = p.command.period

@@ -143,6 +143,8 @@ def start_children(
     children = []
     for name in options.nodes:
         node_args = list(state_args)
+        if name == "plant":  # ham-rc run drives its lifecycle transitions
+            node_args += ["-p", "plant:auto_activate:=false"]
         if name == "plant" and options.sim_time and options.record is not None:
             node_args += ["-p", "plant:sim_time_consumers:=[learner,recorder]"]
         children.append(start_child(options, env, name, node_args))

@@ -29,6 +29,7 @@ from ham_rc_learner.launch.children import (
 )
 from ham_rc_learner.launch.listener import (
     Progress,
+    activate_plant,
     listen,
     wait_for_first_sample,
     wait_for_recorder,
@@ -85,14 +86,22 @@ def run_experiment(options: RunOptions, on_report: Callable[[PeriodReport, int],
                 recorder, progress, interrupted, options.out / "logs" / "recorder.log"
             )
         if failure is None:
-
-            def wait_first(plant: Child) -> None:
-                wait_for_first_sample(
-                    children[0], plant, interrupted, options.out / "logs" / "recorder.log"
-                )
-
             recording_rt = options.record is not None and not options.sim_time
-            children += start_children(options, env, wait_first if recording_rt else None)
+            plant_failure: list[RunError] = []
+
+            def after_plant(plant: Child) -> None:
+                found = activate_plant(
+                    progress, plant, interrupted, options.out / "logs" / "plant.log"
+                )
+                if found is not None:
+                    plant_failure.append(found)
+                elif recording_rt:
+                    wait_for_first_sample(
+                        children[0], plant, interrupted, options.out / "logs" / "recorder.log"
+                    )
+
+            children += start_children(options, env, after_plant)
+            failure = plant_failure[0] if plant_failure else None
         while failure is None:
             with progress.lock:
                 done = (

@@ -17,10 +17,12 @@ from typing import Any
 from ham_rc_learner.core.procedure import PeriodReport, Phase
 from ham_rc_learner.launch.children import Child, child_failure, tail
 from ham_rc_learner.launch.options import RunError, RunInterrupted
+from ham_rc_msgs_py import names
 
 __all__ = [
     "RECORDER_READY_TIMEOUT_S",
     "Progress",
+    "activate_plant",
     "listen",
     "recorder_ready",
     "wait_for_first_sample",
@@ -99,6 +101,49 @@ def wait_for_first_sample(
         if any(marker in line for line in tail(log_path, 1 << 16)):
             return
         time.sleep(0.05)
+
+
+def activate_plant(
+    progress: Progress,
+    plant: Child,
+    interrupted: list[int],
+    log_path: Path,
+    timeout_s: float = 30.0,
+) -> RunError | None:
+    """Drive the plant through configure and activate (the standard lifecycle services).
+
+    Returns why it could not (a failure) or None once ``/plant`` is active.
+    """
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    node = progress.node
+    if node is None:
+        return RunError("the listener node is not up")
+    client = node.create_client(ChangeState, f"/{names.PLANT_NODE}/change_state")
+    deadline = time.monotonic() + timeout_s
+    try:
+        for label in ("configure", "activate"):
+            future = None
+            while future is None or not future.done():
+                if interrupted:
+                    return RunInterrupted("interrupted")
+                if plant.process.poll() is not None:
+                    return RunError(child_failure(plant, log_path))
+                if time.monotonic() > deadline:
+                    return RunError(
+                        f"the plant did not {label} within {timeout_s:g} s (log: {log_path})"
+                    )
+                if future is None and client.service_is_ready():
+                    future = client.call_async(
+                        ChangeState.Request(transition=Transition(label=label))
+                    )
+                time.sleep(0.02)
+            if not future.result().success:
+                return RunError(f"the plant refused to {label} (log: {log_path})")
+    finally:
+        node.destroy_client(client)
+    return None
 
 
 def wait_for_recorder_to_catch_up(

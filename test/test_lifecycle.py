@@ -1,0 +1,114 @@
+"""The plant is a managed (lifecycle) node, as ros2_control hardware components are.
+
+Driven from this test process through the standard services (``/plant/get_state``,
+``/plant/change_state``, what ``ros2 lifecycle`` calls): unconfigured and inactive it publishes
+joint states and plays ū = 0, keeping the inputs it is sent; active it plays them; deactivated in
+mid-period it plays that period to its end and then rests. During ``ham-rc run``, which drives
+the transitions itself, the plant reports ``active``.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ham_rc_msgs_py import names
+from ham_rc_msgs_py.conversions import Feedforward, feedforward_to_msg
+from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener
+from test_faults import FaultListener, launch  # noqa: F401 - launch is a fixture
+
+PERIOD_S = 0.5
+RATE = 1000.0
+N = int(PERIOD_S * RATE)
+KP, KD = np.array([100.0, 100.0]), np.array([45.0, 17.0])
+
+
+@pytest.fixture
+def short_config(tmp_path: Path) -> Path:
+    path = tmp_path / "short.yaml"
+    path.write_text(CONFIG.read_text().replace("period_s: 4.0", f"period_s: {PERIOD_S}"))
+    return path
+
+
+def _ff(period: int) -> object:
+    t = np.arange(N) / N
+    u = 10.0 * np.column_stack([np.sin(np.pi * t) ** 2, np.zeros(N)])
+    return feedforward_to_msg(Feedforward(period, 0.05, "base", u, ("joint1", "joint2"), RATE))
+
+
+def _started(ros: FaultListener, period: int) -> dict | None:
+    return ros.event("period_started", period=period)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_states_decide_what_is_played(spawn, short_config, tmp_path) -> None:
+    log = tmp_path / "plant.log"
+    cmd = [str(VENV_BIN / "plant"), "--ros-args", "--params-file", str(short_config),
+           "-p", "plant:auto_activate:=false"]
+    with log.open("w") as out:
+        proc = spawn(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=REPO)
+    procs = [("plant", proc, log)]
+    with FaultListener(procs=procs, samples=True) as ros:
+        ros.wait(lambda: _service_up(ros), 30.0, "the plant's lifecycle services")
+        assert ros.lifecycle_state("plant") == "unconfigured"
+        ros.wait(lambda: len(ros.samples) > 200, 10.0, "joint states while unconfigured")
+        publisher = ros.node.create_publisher(type(_ff(1)), names.FEEDFORWARD,
+                                              _control_qos())
+        publisher.publish(_ff(1))
+        assert ros.change_state("plant", "configure")
+        assert ros.lifecycle_state("plant") == "inactive"
+        time.sleep(1.0)
+        assert _started(ros, 1) is None, "inactive: nothing is played"
+        for _, q, v, effort in list(ros.samples)[-50:]:  # ū = 0: only the PD acts
+            np.testing.assert_allclose(effort, -KP * np.array(q) - KD * np.array(v), atol=1e-9)
+
+        assert ros.change_state("plant", "activate")
+        assert ros.lifecycle_state("plant") == "active"
+        first = ros.wait(lambda: _started(ros, 1), 5.0, "period 1, kept while inactive")
+        publisher.publish(_ff(2))
+        time.sleep(0.15)  # in mid-period 1
+        assert ros.change_state("plant", "deactivate")
+        rest = ros.wait(lambda: ros.event("rest_ended", period=1), 10.0, "the rest after 1")
+        assert rest["end_sample"] - first["start_sample"] == N, "period 1 played to its end"
+        time.sleep(1.0)
+        assert _started(ros, 2) is None, "deactivated: no new period"
+        assert ros.lifecycle_state("plant") == "inactive"
+        assert ros.change_state("plant", "activate")
+        ros.wait(lambda: _started(ros, 2), 5.0, "period 2 after the new activation")
+        assert proc.poll() is None and not ros.nonfinite
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(150)
+def test_ham_rc_run_drives_the_plant_to_active(spawn, tmp_path) -> None:
+    out = tmp_path / "run"
+    with open(tmp_path / "stdout", "w") as stdout:
+        proc = spawn([str(VENV_BIN / "ham-rc"), "run", str(CONFIG), "--out", str(out),
+                      "--sim-time", "--quiet", "--timeout", "120",
+                      "--ros-arg=-p", "--ros-arg=supervisor:max_periods:=4"],
+                     stdout=stdout, stderr=subprocess.STDOUT, cwd=REPO, grace=15.0)
+    with StackListener() as ros:
+        ros.wait_report(1, 60.0)
+        assert ros.lifecycle_state("plant") == "active"
+    assert proc.wait(timeout=120) == 0, (tmp_path / "stdout").read_text()
+    log = (out / "logs" / "plant.log").read_text()
+    assert "configured" in log and "active: playing feed-forward" in log
+
+
+def _service_up(ros: StackListener) -> bool:
+    try:
+        ros.lifecycle_state("plant")
+    except AssertionError:
+        return False
+    return True
+
+
+def _control_qos():
+    from ham_rc_msgs_py import qos
+
+    return qos.CONTROL
