@@ -189,3 +189,14 @@ def test_a_rest_too_long_is_reported_once_and_revokes_the_queue() -> None:
     assert watchdogs[0]["sample"] == N + 51
     assert not player.pending
     assert [f["period"] for k, f in events if k == "period_started"] == [1]
+
+
+def test_two_different_inputs_for_one_period_are_both_refused() -> None:
+    """A second publisher on the feed-forward must never play silently in place of the
+    learner's input: the plant refuses both and says so (the supervisor faults on it)."""
+    player = PeriodPlayer(plant(), N)
+    assert player.offer(Command(1, 0.05, swing()))
+    assert player.offer(Command(1, 0.05, swing()))  # the same again: harmless
+    assert player.offer(Command(1, 0.05, swing(3.0))) is False
+    assert 1 not in player.pending
+    assert "second publisher" in player.outbox[-1][1]["reason"]

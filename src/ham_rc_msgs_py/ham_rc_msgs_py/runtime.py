@@ -7,18 +7,23 @@ per message than the SingleThreadedExecutor at 1 kHz; ``HAM_RC_EXECUTOR=single``
 
 from __future__ import annotations
 
+import functools
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from ham_rc_msgs_py.errors import ConfigError, HamRcError
 
-__all__ = ["FASTDDS_PROFILE", "make_executor", "run_node", "use_default_dds_profile"]
+__all__ = ["FASTDDS_PROFILE", "guarded", "make_executor", "run_node", "use_default_dds_profile"]
 
 #: Fast DDS profile with a 2 s participant lease (a killed node leaves the graph in 2 s, not 20).
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_ham_rc.xml")
@@ -28,6 +33,25 @@ def use_default_dds_profile() -> None:
     """Use :data:`FASTDDS_PROFILE` unless the user chose a Fast DDS profile file already."""
     if FASTDDS_PROFILE.exists():
         os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
+
+
+def guarded(node: Node, callback: Callable[[Any], None], what: str) -> Callable[[Any], None]:
+    """``callback`` for a subscription, made never to raise into the executor.
+
+    Whatever it raises (a malformed message the checks missed, a bug) is logged, at most once a
+    second, and the message is dropped; the node goes on.
+    """
+
+    @functools.wraps(callback)
+    def run(msg: Any) -> None:
+        try:
+            callback(msg)
+        except Exception as exc:  # noqa: BLE001 - a callback must never take the node down
+            node.get_logger().error(
+                f"{what} dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0
+            )
+
+    return run
 
 
 def make_executor(kind: str | None = None):
@@ -51,9 +75,17 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
     project error (:class:`HamRcError`) and when the node sets ``failure`` (a text) while it
     runs. Errors are one line on stderr. If the node has a ``shutdown()`` method it is called
     before the node is destroyed; a HamRcError from it also gives status 1.
+
+    Ctrl-C and SIGTERM end the spin but leave the ROS context up until ``shutdown()`` ran, so a
+    node can still hand what it published to its reliable subscribers before it goes.
     """
     use_default_dds_profile()
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    asked_to_stop = threading.Event()
+    previous = {
+        s: signal.signal(s, lambda signum, frame: asked_to_stop.set())
+        for s in (signal.SIGINT, signal.SIGTERM)
+    }
     node: Node | None = None
     status = 0
 
@@ -67,7 +99,11 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
         executor.add_node(node)
         # EventsExecutor.spin() of these wheels busy-waits at 100 % CPU and does not notice a
         # shutdown from SIGTERM; spin_once with a timeout blocks properly and does.
-        while rclpy.ok(context=node.context) and getattr(node, "failure", None) is None:
+        while (
+            rclpy.ok(context=node.context)
+            and not asked_to_stop.is_set()
+            and getattr(node, "failure", None) is None
+        ):
             try:
                 executor.spin_once(timeout_sec=0.1)
             except RuntimeError:
@@ -94,4 +130,6 @@ def run_node(name: str, factory: Callable[[], Node], args: list[str] | None = No
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return status

@@ -48,7 +48,7 @@ from ham_rc_msgs_py.conversions import (
 )
 from ham_rc_msgs_py.params import ConfigError, params_for, samples_per_period, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import run_node
+from ham_rc_msgs_py.runtime import guarded, run_node
 from ham_rc_plant.factory import player_from_parameters
 from ham_rc_plant.player import Command
 from ham_rc_plant.realtime import DeadlineClock
@@ -85,14 +85,19 @@ class PlantNode(LifecycleNode):
             self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
         )
         self.n_samples = n_samples
-        self.create_subscription(Feedforward, names.FEEDFORWARD, self._on_feedforward, qos.CONTROL)
+        self.create_subscription(
+            Feedforward,
+            names.FEEDFORWARD,
+            guarded(self, self._on_feedforward, "feed-forward"),
+            qos.CONTROL,
+        )
         self.clock_every = int(v["clock_every"])
         self.consumers = list(v["sim_time_consumers"]) if self.sim_time else []
         for consumer in self.consumers:
             self.create_subscription(
                 UInt64,
                 names.ack_topic(consumer),
-                functools.partial(self._on_ack, consumer),
+                guarded(self, functools.partial(self._on_ack, consumer), f"{consumer} ack"),
                 qos.ACKS,
             )
         self.clock_rt: DeadlineClock | None = None
@@ -168,6 +173,12 @@ class PlantNode(LifecycleNode):
             self.get_logger().debug(f"feed-forward for period {ff.period} queued")
 
     def _on_ack(self, consumer: str, msg: UInt64) -> None:
+        if int(msg.data) > self.player.plant.index + 1:  # no consumer can ack a future sample
+            self.get_logger().warning(
+                f"{consumer} ack {msg.data} beyond sample {self.player.plant.index}: dropped",
+                throttle_duration_sec=1.0,
+            )
+            return
         with self._lock:
             # Back after a restart: counted from now on. A restart before its loss was noticed
             # shows as acks going backwards (the acks of one consumer process only grow).

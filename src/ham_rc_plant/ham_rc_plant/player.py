@@ -89,6 +89,17 @@ class PeriodPlayer:
         self.highest_offered = max(self.highest_offered, command.period)
         if reason is None and self.faulted:
             reason = "the plant is inactive after a fault (activate it to play again)"
+        queued = self.pending.get(command.period)
+        if (
+            reason is None
+            and queued is not None
+            and not np.array_equal(queued.u, np.clip(command.u, -self._limit, self._limit))
+        ):
+            del self.pending[command.period]  # neither of the two plays
+            reason = (
+                f"two different feed-forwards for period {command.period} (a second "
+                "publisher?): both refused"
+            )
         if reason is None and command.period <= self.refuse_up_to:
             reason = f"period {command.period} was planned before the watchdog tripped"
         if (

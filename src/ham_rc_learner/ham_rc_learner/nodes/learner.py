@@ -33,18 +33,18 @@ from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 from ham_rc_msgs.msg import PeriodPlan as PeriodPlanMsg
 from ham_rc_msgs.msg import PeriodResult, PlantEvent
 from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.checks import sample_of
 from ham_rc_msgs_py.conversions import (
     Feedforward,
     MessageError,
     feedforward_to_msg,
     record_from_msg,
     record_to_msg,
-    sample_index,
 )
 from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import run_node
+from ham_rc_msgs_py.runtime import guarded, run_node
 
 __all__ = ["LearnerNode", "main", "plan_from_fields"]
 
@@ -83,7 +83,8 @@ class LearnerNode(Node):
         self.buffer = PeriodBuffer(self.config.n_samples)
         self.rate_hz = self.config.rate_hz
         self.epoch_ns: int | None = None
-        self._early: list[tuple[int, tuple[float, float]]] = []
+        self._early: list[JointState] = []  # samples before the plant's epoch is known
+        self.joint_names = tuple(values["joint_names"])
         self._done_plans: set[int] = set()
         self.checkpoint = values["checkpoint_path"]
         self._ckpt = Checkpoint(names.LEARNER_NODE, startup_config(values), {})
@@ -99,12 +100,14 @@ class LearnerNode(Node):
                 f"last plan {max(self._done_plans, default=None)}"
             )
 
-        self.joint_names = tuple(values["joint_names"])
         self.pub_ff = self.create_publisher(FeedforwardMsg, names.FEEDFORWARD, qos.CONTROL)
         self.pub_result = self.create_publisher(PeriodResult, names.PERIOD_RESULT, qos.CONTROL)
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES)
-        self.create_subscription(PlantEvent, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
-        self.create_subscription(PeriodPlanMsg, names.PLAN, self._on_plan, qos.CONTROL)
+        for msg_type, topic, callback, what, profile in (
+            (JointState, names.JOINT_STATES, self._on_sample, "joint state", qos.SAMPLES),
+            (PlantEvent, names.PLANT_EVENTS, self._on_event, "plant event", qos.CONTROL),
+            (PeriodPlanMsg, names.PLAN, self._on_plan, "plan", qos.CONTROL),
+        ):
+            self.create_subscription(msg_type, topic, guarded(self, callback, what), profile)
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         self.pub_ack = None
         self._acked = 0
@@ -118,16 +121,23 @@ class LearnerNode(Node):
 
     # -- samples --------------------------------------------------------------------------
     def _on_sample(self, msg: JointState) -> None:
-        q = (msg.position[0], msg.position[1])
         if self.epoch_ns is None:  # the plant's epoch arrives with its first event
-            self._early.append((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, q))
+            self._early.append(msg)
             if len(self._early) > 2 * self.config.n_samples:
                 del self._early[: len(self._early) - 2 * self.config.n_samples]
             return
-        n = sample_index(msg.header.stamp, self.epoch_ns, self.rate_hz)
-        self._handle(self.buffer.add_sample(n, q))
+        self._take_sample(msg)
         if self.pub_ack is not None and self.buffer.highest + 1 - self._acked >= ACK_EVERY:
             self._ack()
+
+    def _take_sample(self, msg: JointState) -> None:
+        assert self.epoch_ns is not None
+        try:
+            n, q = sample_of(msg, self.joint_names, self.epoch_ns, self.rate_hz)
+        except MessageError as exc:
+            self.get_logger().warning(f"joint state dropped: {exc}", throttle_duration_sec=1.0)
+            return
+        self._handle(self.buffer.add_sample(n, q))
 
     def _ack(self) -> None:
         if self.pub_ack is not None:
@@ -144,10 +154,9 @@ class LearnerNode(Node):
             return
         if self.epoch_ns is None:
             self.epoch_ns = f["epoch_ns"]
-            for stamp_ns, q in self._early:
-                n = round((stamp_ns - self.epoch_ns) * self.rate_hz / 1e9)
-                self._handle(self.buffer.add_sample(n, q))
-            self._early.clear()
+            early, self._early = self._early, []
+            for sample in early:
+                self._take_sample(sample)
         if kind == "period_started":
             if f["period"] < max(self._done_plans, default=0):
                 return  # an old event replayed to a restarted learner: that period is over
@@ -160,9 +169,13 @@ class LearnerNode(Node):
             if out.y is None:
                 cost = None
                 n = self.config.n_samples
-                self.get_logger().warning(
-                    f"period {out.period} incomplete: {out.received}/{n} samples"
+                why = (
+                    "two different samples for one index: a second publisher on "
+                    f"{names.JOINT_STATES}?"
+                    if out.conflicted
+                    else f"{out.received}/{n} samples"
                 )
+                self.get_logger().error(f"period {out.period} incomplete ({why}): not learned from")
             else:
                 try:
                     cost = self.learner.record(out.period, out.y)

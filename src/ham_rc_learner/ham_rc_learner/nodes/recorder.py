@@ -31,7 +31,7 @@ from ham_rc_msgs_py.bag import (
 from ham_rc_msgs_py.interfaces import message_class
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters
-from ham_rc_msgs_py.runtime import run_node
+from ham_rc_msgs_py.runtime import guarded, run_node
 
 __all__ = ["FIRST_MESSAGE", "RECORDER_NODE", "RecorderNode", "main", "to_bag_qos"]
 
@@ -177,7 +177,7 @@ class RecorderNode(Node):
         self.create_subscription(
             cls,
             topic,
-            functools.partial(self._on_message, topic),
+            guarded(self, functools.partial(self._on_message, topic), f"{topic} message"),
             recording_qos(topic, profiles),
             raw=True,
         )

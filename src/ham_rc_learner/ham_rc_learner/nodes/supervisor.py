@@ -43,7 +43,7 @@ from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_
 from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, validate_value
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import run_node
+from ham_rc_msgs_py.runtime import guarded, run_node
 
 __all__ = ["SETTINGS_PARAMETERS", "SupervisorNode", "main"]
 
@@ -66,6 +66,16 @@ SETTINGS_PARAMETERS = (
 )
 
 
+#: The one node that publishes each project topic the experiment depends on.
+_OWNERS = {
+    names.JOINT_STATES: names.PLANT_NODE,
+    names.PLANT_EVENTS: names.PLANT_NODE,
+    names.FEEDFORWARD: names.LEARNER_NODE,
+    names.PERIOD_RESULT: names.LEARNER_NODE,
+    names.PLAN: names.SUPERVISOR_NODE,
+}
+
+
 class SupervisorNode(Node):
     """See the module docstring."""
 
@@ -86,8 +96,18 @@ class SupervisorNode(Node):
         self.pub_plan = self.create_publisher(PeriodPlanMsg, names.PLAN, qos.CONTROL)
         self.pub_report = self.create_publisher(PeriodReportMsg, names.PERIOD_REPORT, qos.REPORTS)
         self.pub_state = self.create_publisher(SupervisorState, names.SUPERVISOR_STATE, qos.LATCHED)
-        self.create_subscription(PeriodResultMsg, names.PERIOD_RESULT, self._on_result, qos.CONTROL)
-        self.create_subscription(PlantEvent, names.PLANT_EVENTS, self._on_event, qos.CONTROL)
+        self.create_subscription(
+            PeriodResultMsg,
+            names.PERIOD_RESULT,
+            guarded(self, self._on_result, "period result"),
+            qos.CONTROL,
+        )
+        self.create_subscription(
+            PlantEvent,
+            names.PLANT_EVENTS,
+            guarded(self, self._on_event, "plant event"),
+            qos.CONTROL,
+        )
         self.create_service(Trigger, names.SRV_START, self._srv_start)
         self.create_service(Trigger, names.SRV_STOP, self._srv_stop)
         self.create_service(Trigger, names.SRV_RESET, self._srv_reset)
@@ -227,22 +247,32 @@ class SupervisorNode(Node):
         self._save()
 
     def _watch_peers(self) -> None:
-        """Notice a learner or plant that has gone (e.g. killed) and say so; note its return."""
-        peers = {"learner": names.PERIOD_RESULT, "plant": names.PLANT_EVENTS}
-        lost = []
-        for peer, topic in peers.items():
-            if self.count_publishers(topic) > 0:
+        """Say when the learner or the plant has gone (e.g. killed) or a foreign node publishes
+        on a project topic (it could feed the learner samples or the plant inputs): the state
+        is then ``degraded``, with the detail; it goes back once all is well again."""
+        publishers = {
+            topic: {info.node_name for info in self.get_publishers_info_by_topic(topic)}
+            for topic in _OWNERS
+        }
+        problems = []
+        for peer, topic in (
+            (names.LEARNER_NODE, names.PERIOD_RESULT),
+            (names.PLANT_NODE, names.PLANT_EVENTS),
+        ):
+            if peer in publishers[topic]:
                 self._peers_seen.add(peer)
             elif peer in self._peers_seen:
-                lost.append(peer)
-        if lost and self.state in ("running", "frozen"):
-            self._set_state(
-                "degraded",
-                f"{', '.join(lost)} lost: the plant rests at ū = 0 after its current period",
-            )
-            self.get_logger().error(self.detail)
-        elif not lost and self.state == "degraded":
-            self.get_logger().info("all peers back")
+                problems.append(f"{peer} lost: the plant rests at ū = 0 after its current period")
+        for topic, nodes in sorted(publishers.items()):
+            foreign = sorted(nodes - {_OWNERS[topic]})
+            if foreign:
+                problems.append(f"foreign publisher on {topic}: {', '.join(foreign)}")
+        detail = "; ".join(problems)
+        if detail and self.state in ("running", "frozen", "degraded") and detail != self.detail:
+            self._set_state("degraded", detail)
+            self.get_logger().error(detail)
+        elif not detail and self.state == "degraded":
+            self.get_logger().info("all peers back, no foreign publisher")
             self._set_state("frozen" if self.procedure.is_frozen else "running", "")
 
     def _save(self) -> None:

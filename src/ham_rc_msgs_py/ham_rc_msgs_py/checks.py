@@ -1,0 +1,55 @@
+"""Checks of incoming samples: what a node accepts from ``/joint_states`` before it learns.
+
+A JointState is taken only if it names every joint of the experiment (in any order; it is
+mapped to the config's order), has a finite position for each, and is stamped on the sample
+grid ``epoch + n / rate`` (the plant stamps exactly; a stamp off the grid is not the plant's).
+Anything else raises :class:`~ham_rc_msgs_py.errors.MessageError` and is dropped by the caller.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from ham_rc_msgs_py.errors import MessageError
+
+__all__ = ["GRID_TOLERANCE_NS", "joint_positions", "sample_of"]
+
+#: Largest distance of a stamp from the sample grid that is still taken as on the grid.
+GRID_TOLERANCE_NS = 1_000
+
+
+def joint_positions(msg: Any, joint_names: Sequence[str]) -> tuple[float, ...]:
+    """The positions of ``joint_names`` in a JointState, in that order (MessageError if not)."""
+    names = list(msg.name)
+    positions = list(msg.position)
+    if len(positions) != len(names):
+        raise MessageError(f"joint state has {len(names)} names but {len(positions)} positions")
+    if len(set(names)) != len(names):
+        raise MessageError("joint state names a joint twice")
+    index = {name: i for i, name in enumerate(names)}
+    missing = [j for j in joint_names if j not in index]
+    if missing:
+        raise MessageError(f"joint state lacks joint(s) {', '.join(missing)}")
+    q = tuple(float(positions[index[j]]) for j in joint_names)
+    if not all(math.isfinite(v) for v in q):
+        raise MessageError("joint state has a non-finite position")
+    return q
+
+
+def sample_of(
+    msg: Any, joint_names: Sequence[str], epoch_ns: int, rate_hz: float
+) -> tuple[int, tuple[float, ...]]:
+    """``(n, q)`` of a JointState of the plant stamped ``epoch + n / rate`` (MessageError)."""
+    q = joint_positions(msg, joint_names)
+    stamp = msg.header.stamp
+    if not (0 <= stamp.nanosec < 1_000_000_000):
+        raise MessageError(f"joint state stamp has nanosec {stamp.nanosec}")
+    stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+    n = round((stamp_ns - epoch_ns) * rate_hz / 1e9)
+    if n < 0:
+        raise MessageError("joint state stamped before the plant's epoch")
+    if abs(stamp_ns - (epoch_ns + round(n * 1e9 / rate_hz))) > GRID_TOLERANCE_NS:
+        raise MessageError("joint state stamped off the sample grid")
+    return n, q
