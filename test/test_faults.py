@@ -612,9 +612,10 @@ def test_bad_feedforward_refused_plant_keeps_publishing(launch, policy):
         assert not ros.events_of('period_started'), 'a refused input was played'
 
         # Beyond input_limit: clipped and played (its own event kind, not a rejection), or
-        # refused (then a good one is played).
+        # refused (a well-formed input that will not play: input_refused, a fault; then a good
+        # one is played).
         fields = send(_ff(2, np.full((N, 2), 2 * LIMIT)), 'an input beyond the limit',
-                      'input_clipped' if policy == 'clip' else 'input_rejected')
+                      'input_clipped' if policy == 'clip' else 'input_refused')
         assert fields['period'] == 2, fields
         if policy == 'clip':
             assert f'clipped to input_limit [{LIMIT}, {LIMIT}] (policy clip)' == fields['reason']

@@ -53,6 +53,7 @@ RECORDS = {
     'rest_ended': {'period': 4, 'start_sample': 13500, 'end_sample': 17500,
                    'ready_sample': 18641, 'epoch_ns': 0, 'rate_hz': 1000.0},
     'input_rejected': {'period': 0, 'reason': 'feed-forward names no joints'},
+    'input_refused': {'period': 5, 'reason': '|ū| exceeds input_limit [1.0, 1.0] (policy refuse)'},
     'input_clipped': {'period': 5, 'reason': 'clipped to input_limit [1.0, 1.0] (policy clip)'},
     'watchdog': {'period': None, 'sample': 12, 'aborted': False, 'reason': 'rest too long'},
 }
@@ -74,6 +75,7 @@ def test_enumerations_are_the_msg_constants():
     event = ham_msgs.PlantEvent
     assert EVENT_CODES == {'period_started': event.PERIOD_STARTED, 'rest_ended': event.REST_ENDED,
                            'input_rejected': event.INPUT_REJECTED,
+                           'input_refused': event.INPUT_REFUSED,
                            'input_clipped': event.INPUT_CLIPPED, 'watchdog': event.WATCHDOG}
     assert len(set(STATE_CODES.values())) == len(STATE_CODES) == 7
     assert sorted(RECORDS) == sorted(RECORD_FIELDS)
@@ -171,7 +173,7 @@ def test_record_to_msg_refuses_what_it_cannot_encode():
     with pytest.raises(MessageError, match="unknown value 'sideways'"):
         record_to_msg('report', {**RECORDS['report'], 'phase': 'sideways'})
     with pytest.raises(MessageError, match='unknown record kind'):
-        record_to_msg('input_refused', {})
+        record_to_msg('input_lost', {})
     # the fields only the modes beyond the paper set may be left out
     paper_plan = {k: RECORDS['plan'][k] for k in RECORDS['plan']
                   if k not in ('trial', 'amplitude', 'conjugate')}

@@ -8,10 +8,17 @@ uint8 PERIOD_STARTED=0  # period started at start_sample; n_samples, epoch_ns, r
 uint8 REST_ENDED=1      # the rest after period is over: the period ran start_sample …
                         # end_sample − 1, and ‖x‖ < b first held at ready_sample;
                         # epoch_ns, rate_hz set (Δt = (ready_sample − end_sample) / rate_hz)
-uint8 INPUT_REJECTED=2  # the feed-forward for period was refused, reason says why
-                        # (period NO_PERIOD: the message could not be decoded at all)
+uint8 INPUT_REJECTED=2  # a malformed feed-forward was dropped (wrong form, size, joints,
+                        # rate, non-finite values, a stale period), reason says why (period
+                        # NO_PERIOD: it could not be decoded at all); a notice, not a fault:
+                        # the learner never sends such inputs, anyone else may
+
 uint8 INPUT_CLIPPED=3   # the feed-forward for period exceeded input_limit: it is played
                         # clipped to it (policy clip), reason gives the limit
+uint8 INPUT_REFUSED=5   # a well-formed feed-forward for period was refused and will not play:
+                        # beyond input_limit (policy refuse), two different ones for the
+                        # period (a second publisher?), planned before a fault, or the plant is
+                        # inactive after one; reason says which. A fault of the experiment.
 uint8 WATCHDOG=4        # a joint left its position/velocity limits at sample (aborted true:
                         # the period is aborted, ū ≡ 0), or the rest after period lasts too
                         # long (aborted false); reason

@@ -14,7 +14,7 @@ from typing import Any
 
 from ham_rc_msgs_py.errors import MessageError
 
-__all__ = ["GRID_TOLERANCE_NS", "joint_positions", "sample_of"]
+__all__ = ["GRID_TOLERANCE_NS", "PlantEventCheck", "joint_positions", "sample_of"]
 
 #: Largest distance of a stamp from the sample grid that is still taken as on the grid.
 GRID_TOLERANCE_NS = 1_000
@@ -53,3 +53,33 @@ def sample_of(
     if abs(stamp_ns - (epoch_ns + round(n * 1e9 / rate_hz))) > GRID_TOLERANCE_NS:
         raise MessageError("joint state stamped off the sample grid")
     return n, q
+
+
+class PlantEventCheck:
+    """Checks a plant event against the experiment and the plant's first event (the epoch).
+
+    A node takes the plant's timing (``epoch_ns``) from the first period event it sees; later
+    events must carry the same epoch, the experiment's rate and period length, and a period
+    can end no later than N samples after its start. :meth:`problem` says what is wrong with
+    an event (None: it fits).
+    """
+
+    def __init__(self, rate_hz: float, n_samples: int) -> None:
+        self.rate_hz = float(rate_hz)
+        self.n_samples = int(n_samples)
+        self.epoch_ns: int | None = None
+
+    def problem(self, kind: str, fields: dict[str, Any]) -> str | None:
+        if kind not in ("period_started", "rest_ended"):
+            return None
+        if fields["rate_hz"] != self.rate_hz:
+            return f"{kind} at {fields['rate_hz']} Hz, the experiment runs at {self.rate_hz:g} Hz"
+        if self.epoch_ns is not None and fields["epoch_ns"] != self.epoch_ns:
+            return f"{kind} with epoch {fields['epoch_ns']} ns, the plant's is {self.epoch_ns}"
+        if kind == "period_started" and fields["n_samples"] != self.n_samples:
+            return f"period_started with {fields['n_samples']} samples, not {self.n_samples}"
+        if kind == "rest_ended" and fields["end_sample"] - fields["start_sample"] > self.n_samples:
+            return "rest_ended after a period longer than N samples"
+        if self.epoch_ns is None:
+            self.epoch_ns = int(fields["epoch_ns"])
+        return None

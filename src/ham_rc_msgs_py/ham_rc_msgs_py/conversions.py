@@ -73,7 +73,14 @@ ACTION_CODES = _codes(
     PeriodPlan, "ACTION_", ("initial", "perturb", "update", "replay", "trial", "line")
 )
 #: Plant event kinds → PlantEvent.kind.
-EVENT_KINDS = ("period_started", "rest_ended", "input_rejected", "input_clipped", "watchdog")
+EVENT_KINDS = (
+    "period_started",
+    "rest_ended",
+    "input_rejected",
+    "input_refused",
+    "input_clipped",
+    "watchdog",
+)
 EVENT_CODES = _codes(PlantEvent, "", EVENT_KINDS)
 #: Supervisor states → SupervisorState.state.
 STATE_CODES = _codes(
@@ -359,6 +366,7 @@ RECORD_FIELDS: dict[str, dict[str, _Field]] = {
         "rate_hz": POSITIVE,
     },
     "input_rejected": {"period": COUNT, "reason": TEXT},  # period 0: not decodable at all
+    "input_refused": {"period": PERIOD, "reason": TEXT},
     "input_clipped": {"period": PERIOD, "reason": TEXT},
     "watchdog": {"period": OPT_PERIOD, "sample": SAMPLE, "aborted": BOOL, "reason": TEXT},
 }
@@ -421,12 +429,40 @@ def record_from_msg(msg: Any) -> tuple[str, dict[str, Any]]:
                 raise MessageError(f"{kind}.{key}: {exc}") from None
     except AttributeError as exc:
         raise MessageError(f"malformed {msgtype} ({exc})") from None
+    if msgtype == "ham_rc_msgs/msg/PlantEvent":
+        _check_event(msg, kind, fields)
     if kind == "result" and fields["complete"] != (fields["cost"] is not None):
         raise MessageError(
             f"result of period {fields['period']}: cost {fields['cost']!r} but complete "
             f"{fields['complete']} (the cost is NaN exactly when incomplete)"
         )
     return kind, fields
+
+
+_EVENT_FIELDS = (
+    "period",
+    "start_sample",
+    "end_sample",
+    "ready_sample",
+    "sample",
+    "aborted",
+    "epoch_ns",
+    "rate_hz",
+    "n_samples",
+    "reason",
+)
+
+
+def _check_event(msg: Any, kind: str, fields: dict[str, Any]) -> None:
+    """The contract of PlantEvent.msg beyond each field: unused fields are 0 (reason empty),
+    and a rest ends after its period, which ends after it started."""
+    for name in _EVENT_FIELDS:
+        if name not in RECORD_FIELDS[kind] and getattr(msg, name, 0) not in (0, 0.0, False, ""):
+            raise MessageError(f"{kind} event sets {name}, which that kind does not use")
+    if kind == "rest_ended" and not (
+        fields["start_sample"] <= fields["end_sample"] <= fields["ready_sample"]
+    ):
+        raise MessageError("rest_ended event: samples out of order (start ≤ end ≤ ready)")
 
 
 # -- samples and time ----------------------------------------------------------------------

@@ -8,10 +8,12 @@ per message than the SingleThreadedExecutor at 1 kHz; ``HAM_RC_EXECUTOR=single``
 from __future__ import annotations
 
 import functools
+import math
 import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,7 +25,14 @@ from rclpy.signals import SignalHandlerOptions
 
 from ham_rc_msgs_py.errors import ConfigError, HamRcError
 
-__all__ = ["FASTDDS_PROFILE", "guarded", "make_executor", "run_node", "use_default_dds_profile"]
+__all__ = [
+    "FASTDDS_PROFILE",
+    "guarded",
+    "log_limited",
+    "make_executor",
+    "run_node",
+    "use_default_dds_profile",
+]
 
 #: Fast DDS profile with a 2 s participant lease (a killed node leaves the graph in 2 s, not 20).
 FASTDDS_PROFILE = Path(__file__).with_name("fastdds_ham_rc.xml")
@@ -33,6 +42,30 @@ def use_default_dds_profile() -> None:
     """Use :data:`FASTDDS_PROFILE` unless the user chose a Fast DDS profile file already."""
     if FASTDDS_PROFILE.exists():
         os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
+
+
+_LAST_LOGGED: dict[tuple[str, str], float] = {}
+_LINES_IN_SECOND: dict[str, tuple[int, int]] = {}  # node -> (second, lines logged in it)
+#: At most this many limited lines a second per node, whatever their texts.
+MAX_LINES_PER_S = 20
+
+
+def log_limited(node: Node, level: str, text: str, every_s: float = 1.0) -> None:
+    """Log ``text`` at ``level`` unless the node logged the same text less than ``every_s``
+    ago, or already :data:`MAX_LINES_PER_S` such lines this second: a flood of bad messages
+    shows a few lines a second, while the first of each kind shows at once."""
+    name = node.get_name()
+    now = time.monotonic()
+    if now - _LAST_LOGGED.get((name, text), -math.inf) < every_s:
+        return
+    second, lines = _LINES_IN_SECOND.get(name, (0, 0))
+    if int(now) == second and lines >= MAX_LINES_PER_S:
+        return
+    _LINES_IN_SECOND[name] = (int(now), lines + 1 if int(now) == second else 1)
+    if len(_LAST_LOGGED) > 4096:
+        _LAST_LOGGED.clear()
+    _LAST_LOGGED[(name, text)] = now
+    getattr(node.get_logger(), level)(text)
 
 
 def guarded(node: Node, callback: Callable[[Any], None], what: str) -> Callable[[Any], None]:
@@ -47,9 +80,7 @@ def guarded(node: Node, callback: Callable[[Any], None], what: str) -> Callable[
         try:
             callback(msg)
         except Exception as exc:  # noqa: BLE001 - a callback must never take the node down
-            node.get_logger().error(
-                f"{what} dropped: {type(exc).__name__}: {exc}", throttle_duration_sec=1.0
-            )
+            log_limited(node, "error", f"{what} dropped: {type(exc).__name__}: {exc}")
 
     return run
 

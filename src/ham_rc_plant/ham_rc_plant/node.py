@@ -48,7 +48,7 @@ from ham_rc_msgs_py.conversions import (
 )
 from ham_rc_msgs_py.params import ConfigError, params_for, samples_per_period, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import guarded, run_node
+from ham_rc_msgs_py.runtime import guarded, log_limited, run_node
 from ham_rc_plant.factory import player_from_parameters
 from ham_rc_plant.player import Command
 from ham_rc_plant.realtime import DeadlineClock
@@ -174,9 +174,10 @@ class PlantNode(LifecycleNode):
 
     def _on_ack(self, consumer: str, msg: UInt64) -> None:
         if int(msg.data) > self.player.plant.index + 1:  # no consumer can ack a future sample
-            self.get_logger().warning(
+            log_limited(
+                self,
+                "warning",
                 f"{consumer} ack {msg.data} beyond sample {self.player.plant.index}: dropped",
-                throttle_duration_sec=1.0,
             )
             return
         with self._lock:
@@ -293,7 +294,7 @@ class PlantNode(LifecycleNode):
             if kind == "watchdog":
                 self.get_logger().error(f"watchdog: {fields['reason']}")
                 self._fault_pending = True
-            elif kind in ("input_rejected", "input_clipped"):
+            elif kind in ("input_rejected", "input_refused", "input_clipped"):
                 self.get_logger().warning(f"period {fields['period']}: {fields['reason']}")
             self._publish_event(kind, fields)
 

@@ -85,9 +85,13 @@ class PeriodPlayer:
 
     def offer(self, command: Command) -> bool:
         """Take the command of a coming period; refuse (and report) a bad or stale one."""
-        reason = self._check(command)
+        malformed = self._check(command)
+        if malformed is not None:  # a notice: the learner never sends such an input
+            self.outbox.append(("input_rejected", {"period": command.period, "reason": malformed}))
+            return False
+        reason = None
         self.highest_offered = max(self.highest_offered, command.period)
-        if reason is None and self.faulted:
+        if self.faulted:
             reason = "the plant is inactive after a fault (activate it to play again)"
         queued = self.pending.get(command.period)
         if (
@@ -108,8 +112,8 @@ class PeriodPlayer:
             and np.any(np.abs(command.u) > self._limit)
         ):
             reason = f"|ū| exceeds input_limit {self._limit.tolist()} (policy refuse)"
-        if reason is not None:
-            self.outbox.append(("input_rejected", {"period": command.period, "reason": reason}))
+        if reason is not None:  # a well-formed input that will not play: a fault
+            self.outbox.append(("input_refused", {"period": command.period, "reason": reason}))
             return False
         u = np.clip(command.u, -self._limit, self._limit)
         if not np.array_equal(u, command.u):

@@ -184,7 +184,7 @@ def _take_record(
             run.rests.setdefault(f["period"], f)
         elif kind == "watchdog":
             run.watchdogs.append(f)
-        elif kind == "input_rejected":
+        elif kind in ("input_rejected", "input_refused"):
             run.rejected.append(f)
         elif kind == "input_clipped":
             run.clipped.append(f)

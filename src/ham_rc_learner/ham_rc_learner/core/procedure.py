@@ -489,12 +489,12 @@ class RepetitiveProcedure:
 def plant_fault(kind: str, fields: dict[str, Any]) -> tuple[str, int | None, bool] | None:
     """The fault a plant event means for the procedure, as ``on_fault``'s arguments, or None.
 
-    A watchdog (a period aborted, or a rest too long) and a refused input (``input_rejected``)
+    A watchdog (a period aborted, or a rest too long) and a refused input (``input_refused``)
     are faults; a clipped input (``input_clipped``, its own event kind) is not: it is played,
     saturated.
     """
     if kind == "watchdog":
         return fields["reason"], fields["period"], bool(fields["aborted"])
-    if kind == "input_rejected":
+    if kind == "input_refused":
         return fields["reason"], fields["period"], True
     return None

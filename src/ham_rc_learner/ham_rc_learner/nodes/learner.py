@@ -33,7 +33,7 @@ from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 from ham_rc_msgs.msg import PeriodPlan as PeriodPlanMsg
 from ham_rc_msgs.msg import PeriodResult, PlantEvent
 from ham_rc_msgs_py import names, qos
-from ham_rc_msgs_py.checks import sample_of
+from ham_rc_msgs_py.checks import PlantEventCheck, sample_of
 from ham_rc_msgs_py.conversions import (
     Feedforward,
     MessageError,
@@ -44,7 +44,7 @@ from ham_rc_msgs_py.conversions import (
 from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import guarded, run_node
+from ham_rc_msgs_py.runtime import guarded, log_limited, run_node
 
 __all__ = ["LearnerNode", "main", "plan_from_fields"]
 
@@ -84,6 +84,7 @@ class LearnerNode(Node):
         self.rate_hz = self.config.rate_hz
         self.epoch_ns: int | None = None
         self._early: list[JointState] = []  # samples before the plant's epoch is known
+        self._events = PlantEventCheck(self.config.rate_hz, self.config.n_samples)
         self.joint_names = tuple(values["joint_names"])
         self._done_plans: set[int] = set()
         self.checkpoint = values["checkpoint_path"]
@@ -135,7 +136,7 @@ class LearnerNode(Node):
         try:
             n, q = sample_of(msg, self.joint_names, self.epoch_ns, self.rate_hz)
         except MessageError as exc:
-            self.get_logger().warning(f"joint state dropped: {exc}", throttle_duration_sec=1.0)
+            log_limited(self, "warning", f"joint state dropped: {exc}")
             return
         self._handle(self.buffer.add_sample(n, q))
 
@@ -151,6 +152,10 @@ class LearnerNode(Node):
             self.get_logger().warning(f"plant event ignored: {exc}")
             return
         if kind not in ("period_started", "rest_ended"):
+            return
+        problem = self._events.problem(kind, f)
+        if problem is not None:
+            log_limited(self, "warning", f"plant event ignored: {problem}")
             return
         if self.epoch_ns is None:
             self.epoch_ns = f["epoch_ns"]

@@ -39,11 +39,12 @@ from ham_rc_msgs.msg import PeriodReport as PeriodReportMsg
 from ham_rc_msgs.msg import PeriodResult as PeriodResultMsg
 from ham_rc_msgs.msg import PlantEvent, SupervisorState
 from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.checks import PlantEventCheck
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
 from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, validate_value
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import guarded, run_node
+from ham_rc_msgs_py.runtime import guarded, log_limited, run_node
 
 __all__ = ["SETTINGS_PARAMETERS", "SupervisorNode", "main"]
 
@@ -86,6 +87,8 @@ class SupervisorNode(Node):
         values = validate_parameters(declare_schema_parameters(self, params), params)
         self.config = ExperimentConfig(values)
         self.procedure = RepetitiveProcedure(self.config.procedure_settings())
+        self._events = PlantEventCheck(self.config.rate_hz, self.config.n_samples)
+        self._started: set[int] = set()  # periods the plant started whose rest is not over
         self.state_path = values["state_path"]
         self.state = "idle"
         self.detail = ""
@@ -190,11 +193,19 @@ class SupervisorNode(Node):
     def _on_result(self, msg: PeriodResultMsg) -> None:
         try:
             _, f = record_from_msg(msg)
+            n = self.config.n_samples
+            if f["samples"] > n or (f["complete"] and f["samples"] != n):
+                raise MessageError(
+                    f"result of period {f['period']}: {f['samples']} samples of "
+                    f"{n}, complete {f['complete']}"
+                )
+            if f["cost"] is not None and f["cost"] < 0:
+                raise MessageError(f"result of period {f['period']}: negative cost {f['cost']}")
             plan = self.procedure.on_period_result(
                 PeriodResult(f["period"], f["cost"], f["complete"], f["step"])
             )
         except (MessageError, ProcedureError) as exc:
-            self.get_logger().warning(f"result ignored: {exc}")
+            log_limited(self, "warning", f"result ignored: {exc}")
             return
         if not f["complete"]:
             self.get_logger().warning(
@@ -213,6 +224,12 @@ class SupervisorNode(Node):
         except MessageError as exc:
             self.get_logger().warning(f"plant event ignored: {exc}")
             return
+        problem = self._events.problem(kind, f)
+        if problem is not None:
+            log_limited(self, "warning", f"plant event ignored: {problem}")
+            return
+        if kind == "period_started":
+            self._started.add(f["period"])
         fault = plant_fault(kind, f)
         if fault is not None:
             if self.state not in ("fault", "finished") and self.procedure.current is not None:
@@ -221,6 +238,10 @@ class SupervisorNode(Node):
             return
         if kind != "rest_ended":
             return
+        if f["period"] not in self._started:
+            log_limited(self, "warning", f"rest of period {f['period']} ignored: it never started")
+            return
+        self._started.discard(f["period"])
         rate = f["rate_hz"]
         try:
             self.procedure.on_rest(
