@@ -177,7 +177,7 @@ class PlantNode(LifecycleNode):
             log_limited(
                 self,
                 "warning",
-                f"{consumer} ack {msg.data} beyond sample {self.player.plant.index}: dropped",
+                f"{consumer} ack beyond the samples published: dropped",
             )
             return
         with self._lock:

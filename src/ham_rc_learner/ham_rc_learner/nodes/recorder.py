@@ -209,8 +209,12 @@ class RecorderNode(Node):
             )
             return
         if topic == names.JOINT_STATES and self.pub_ack is not None:
+            # The ack is the number of consecutive samples received: a sample counts only if it
+            # is the next one (the plant's stream is in order and, in sim time, lossless; a
+            # stray message stamped elsewhere must not move the ack).
             n = self._sample_index(data)
-            self._highest = max(self._highest, n)
+            if self._highest < 0 or n == self._highest + 1:
+                self._highest = n
             if self._highest + 1 - self._acked >= ACK_EVERY:
                 self._ack()
 
