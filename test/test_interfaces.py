@@ -46,7 +46,7 @@ RECORDS = {
     'result': {'period': 4, 'cost': None, 'complete': False, 'samples': 3998, 'step': None,
                'epsilon': 0.0125},
     'report': {'period': 4, 'phase': 'perturbed', 'cost': 0.1 + 0.2, 'excess_time_s': 1.141,
-               't0_s': 13.5, 'max_periods': 60},
+               't0_s': 13.5, 'max_periods': 60, 'input_clipped': True},
     'state': {'state': 'degraded', 'period': 4, 'frozen_at': None, 'detail': 'learner lost'},
     'period_started': {'period': 4, 'start_sample': 13500, 'epoch_ns': 1_765_432_100_000_000_000,
                        'rate_hz': 1000.0, 'n_samples': 4000},
@@ -54,7 +54,8 @@ RECORDS = {
                    'ready_sample': 18641, 'epoch_ns': 0, 'rate_hz': 1000.0},
     'input_rejected': {'period': 0, 'reason': 'feed-forward names no joints'},
     'input_refused': {'period': 5, 'reason': '|ū| exceeds input_limit [1.0, 1.0] (policy refuse)'},
-    'input_clipped': {'period': 5, 'reason': 'clipped to input_limit [1.0, 1.0] (policy clip)'},
+    'input_clipped': {'period': 5, 'reason': 'clipped to input_limit [1.0, 1.0] (policy clip)',
+                      'limit': [1.0, 1.0]},
     'watchdog': {'period': None, 'sample': 12, 'aborted': False, 'reason': 'rest too long'},
 }
 

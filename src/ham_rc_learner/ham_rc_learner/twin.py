@@ -58,6 +58,7 @@ class ExperimentResult:
     inputs: dict[int, np.ndarray] = field(default_factory=dict)
     fault: str | None = None
     epsilons: dict[int, float] = field(default_factory=dict)  # ε of each perturbed period
+    clipped: list[int] = field(default_factory=list)  # periods whose input the plant clipped
 
     def summary(self) -> dict:
         return summarize(
@@ -67,6 +68,7 @@ class ExperimentResult:
             config=self.config.source,
             runner="simulate",
             fault=self.fault,
+            **({"clipped_periods": self.clipped} if self.clipped else {}),
         )
 
 
@@ -114,6 +116,11 @@ def simulate(
                     f["end_sample"] / rate,
                     f["ready_sample"] / rate,
                 )
+            elif kind == "input_clipped":  # learn from the input actually applied
+                learner.input_applied(f["period"], f["limit"])
+                result.clipped.append(f["period"])
+                if keep_signals:
+                    result.inputs[f["period"]] = learner.inputs[f["period"]]
             elif (fault := plant_fault(kind, f)) is not None and result.fault is None:
                 result.fault = fault[0]
                 procedure.on_fault(*fault)

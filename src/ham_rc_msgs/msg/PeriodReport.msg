@@ -10,6 +10,8 @@ uint8 PHASE_TRIAL=3
 
 uint32 period          # the period i, 1, 2, ...
 uint8 phase            # PHASE_*
+bool input_clipped     # the input was clipped to the plant's input_limit (the learner learned
+                       # from the clipped input: a projected update)
 float64 cost           # Γ(y(i)) of eq. (26) or (28); NaN when the period was incomplete
 float64 excess_time_s  # Δt(i) = τ − (t0 + L) of eq. (9) [s]: the rest the period needed
 float64 t0_s           # t0(i) [s]: start of the period, on the plant's clock (sample 0 = 0 s)

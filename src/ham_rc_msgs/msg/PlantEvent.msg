@@ -36,4 +36,6 @@ bool aborted           # WATCHDOG: the period was aborted (false: a rest that la
 int64 epoch_ns         # PERIOD_STARTED, REST_ENDED: stamp of sample 0 [ns] (0 in sim time)
 float64 rate_hz        # PERIOD_STARTED, REST_ENDED: sample rate [Hz]
 uint32 n_samples       # PERIOD_STARTED: N, samples in the period
+float64[] limit        # INPUT_CLIPPED: the input_limit per joint [N m] the input was clipped
+                       # to (the learner then learns from the input actually applied)
 string reason          # INPUT_REJECTED, INPUT_CLIPPED, WATCHDOG: one line for people

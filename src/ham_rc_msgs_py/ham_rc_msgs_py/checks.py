@@ -14,10 +14,46 @@ from typing import Any
 
 from ham_rc_msgs_py.errors import MessageError
 
-__all__ = ["GRID_TOLERANCE_NS", "PlantEventCheck", "joint_positions", "sample_of"]
+__all__ = [
+    "GRID_TOLERANCE_NS",
+    "PlantEventCheck",
+    "check_event_contract",
+    "joint_positions",
+    "sample_of",
+]
 
 #: Largest distance of a stamp from the sample grid that is still taken as on the grid.
 GRID_TOLERANCE_NS = 1_000
+
+
+_EVENT_FIELDS = (
+    "period",
+    "start_sample",
+    "end_sample",
+    "ready_sample",
+    "sample",
+    "aborted",
+    "epoch_ns",
+    "rate_hz",
+    "n_samples",
+    "reason",
+    "limit",
+)
+
+
+def check_event_contract(msg: Any, kind: str, used: set[str], fields: dict[str, Any]) -> None:
+    """The contract of PlantEvent.msg beyond each field (MessageError if it is broken): the
+    fields a kind does not use are 0, empty or false, and a rest ends after its period, which
+    ends after it started."""
+    for name in _EVENT_FIELDS:
+        value = getattr(msg, name, 0)
+        empty = len(value) == 0 if hasattr(value, "__len__") else value in (0, 0.0, False)
+        if name not in used and not empty:
+            raise MessageError(f"{kind} event sets {name}, which that kind does not use")
+    if kind == "rest_ended" and not (
+        fields["start_sample"] <= fields["end_sample"] <= fields["ready_sample"]
+    ):
+        raise MessageError("rest_ended event: samples out of order (start ≤ end ≤ ready)")
 
 
 def joint_positions(msg: Any, joint_names: Sequence[str]) -> tuple[float, ...]:

@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 
 from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 from ham_rc_msgs.msg import PeriodPlan, PeriodReport, PeriodResult, PlantEvent, SupervisorState
+from ham_rc_msgs_py.checks import check_event_contract
 from ham_rc_msgs_py.errors import MessageError
 
 __all__ = [
@@ -343,6 +344,7 @@ RECORD_FIELDS: dict[str, dict[str, _Field]] = {
         "excess_time_s": FINITE,
         "t0_s": FINITE,
         "max_periods": COUNT,
+        "input_clipped": BOOL,
     },
     "state": {
         "state": _enum(STATE_CODES),
@@ -367,7 +369,7 @@ RECORD_FIELDS: dict[str, dict[str, _Field]] = {
     },
     "input_rejected": {"period": COUNT, "reason": TEXT},  # period 0: not decodable at all
     "input_refused": {"period": PERIOD, "reason": TEXT},
-    "input_clipped": {"period": PERIOD, "reason": TEXT},
+    "input_clipped": {"period": PERIOD, "reason": TEXT, "limit": AMPLITUDE},
     "watchdog": {"period": OPT_PERIOD, "sample": SAMPLE, "aborted": BOOL, "reason": TEXT},
 }
 
@@ -376,6 +378,8 @@ RECORD_FIELDS: dict[str, dict[str, _Field]] = {
 RECORD_DEFAULTS: dict[str, dict[str, Any]] = {
     "plan": {"trial": None, "amplitude": [], "conjugate": False},
     "result": {"step": None, "epsilon": None},
+    "report": {"input_clipped": False},
+    "input_clipped": {"limit": []},
 }
 
 
@@ -430,39 +434,13 @@ def record_from_msg(msg: Any) -> tuple[str, dict[str, Any]]:
     except AttributeError as exc:
         raise MessageError(f"malformed {msgtype} ({exc})") from None
     if msgtype == "ham_rc_msgs/msg/PlantEvent":
-        _check_event(msg, kind, fields)
+        check_event_contract(msg, kind, set(RECORD_FIELDS[kind]), fields)
     if kind == "result" and fields["complete"] != (fields["cost"] is not None):
         raise MessageError(
             f"result of period {fields['period']}: cost {fields['cost']!r} but complete "
             f"{fields['complete']} (the cost is NaN exactly when incomplete)"
         )
     return kind, fields
-
-
-_EVENT_FIELDS = (
-    "period",
-    "start_sample",
-    "end_sample",
-    "ready_sample",
-    "sample",
-    "aborted",
-    "epoch_ns",
-    "rate_hz",
-    "n_samples",
-    "reason",
-)
-
-
-def _check_event(msg: Any, kind: str, fields: dict[str, Any]) -> None:
-    """The contract of PlantEvent.msg beyond each field: unused fields are 0 (reason empty),
-    and a rest ends after its period, which ends after it started."""
-    for name in _EVENT_FIELDS:
-        if name not in RECORD_FIELDS[kind] and getattr(msg, name, 0) not in (0, 0.0, False, ""):
-            raise MessageError(f"{kind} event sets {name}, which that kind does not use")
-    if kind == "rest_ended" and not (
-        fields["start_sample"] <= fields["end_sample"] <= fields["ready_sample"]
-    ):
-        raise MessageError("rest_ended event: samples out of order (start ≤ end ≤ ready)")
 
 
 # -- samples and time ----------------------------------------------------------------------

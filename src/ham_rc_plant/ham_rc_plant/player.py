@@ -123,6 +123,7 @@ class PeriodPlayer:
                     {
                         "period": command.period,
                         "reason": f"clipped to input_limit {self._limit.tolist()} (policy clip)",
+                        "limit": self._limit.tolist(),
                     },
                 )
             )

@@ -160,6 +160,7 @@ def _analyze_periods(bag: RecordedRun) -> tuple[list[PeriodAnalysis], dict[int, 
         p = w.get("period")
         if p in bag.started and w["sample"] < bag.started[p]["start_sample"] + n_samples:
             aborted[p] = w["reason"]
+    clipped = {f["period"]: f.get("limit") for f in bag.clipped}
     periods, outputs = [], {}
     for p in sorted(bag.started):
         start = bag.started[p]["start_sample"]
@@ -181,6 +182,9 @@ def _analyze_periods(bag: RecordedRun) -> tuple[list[PeriodAnalysis], dict[int, 
         if why is None:
             y = bag.positions[lo:hi]
             u = ff.u if ff is not None else np.zeros_like(y)
+            limit = clipped.get(p)
+            if limit:  # the plant played the input clipped to its input_limit
+                u = np.clip(u, -np.asarray(limit), np.asarray(limit))
             if u.shape != y.shape:
                 why = f"feed-forward has shape {u.shape}, expected {y.shape}"
             else:

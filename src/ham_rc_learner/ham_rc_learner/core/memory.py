@@ -13,6 +13,7 @@ formed. Signals have shape ``(N, n)``; n is taken from ``initial_input`` (defaul
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -157,6 +158,13 @@ class ReversalLearner:
             )
         self.outputs[period] = y
         return self.cost.value(y, self._input(period))
+
+    def input_applied(self, period: int, limit: Sequence[float]) -> None:
+        """The plant clipped the input of ``period`` to ``±limit`` (saturation): store the input
+        actually applied, so that every later step starts from it (a projected update)."""
+        if period in self.inputs:
+            bound = np.asarray(limit, dtype=float)
+            self.inputs[period] = np.clip(self.inputs[period], -bound, bound)
 
     def state_dict(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         """The memory as plain values and arrays, for a checkpoint.

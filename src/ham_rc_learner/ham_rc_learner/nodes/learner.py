@@ -151,6 +151,10 @@ class LearnerNode(Node):
         except MessageError as exc:
             self.get_logger().warning(f"plant event ignored: {exc}")
             return
+        if kind == "input_clipped":  # learn from the input actually applied (saturation)
+            self.learner.input_applied(f["period"], f["limit"])
+            self._save()
+            return
         if kind not in ("period_started", "rest_ended"):
             return
         problem = self._events.problem(kind, f)

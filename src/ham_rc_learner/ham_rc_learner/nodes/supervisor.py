@@ -89,6 +89,7 @@ class SupervisorNode(Node):
         self.procedure = RepetitiveProcedure(self.config.procedure_settings())
         self._events = PlantEventCheck(self.config.rate_hz, self.config.n_samples)
         self._started: set[int] = set()  # periods the plant started whose rest is not over
+        self._clipped: set[int] = set()  # periods whose input the plant clipped (saturation)
         self.state_path = values["state_path"]
         self.state = "idle"
         self.detail = ""
@@ -230,6 +231,8 @@ class SupervisorNode(Node):
             return
         if kind == "period_started":
             self._started.add(f["period"])
+        if kind == "input_clipped":
+            self._clipped.add(f["period"])
         fault = plant_fault(kind, f)
         if fault is not None:
             if self.state not in ("fault", "finished") and self.procedure.current is not None:
@@ -303,6 +306,7 @@ class SupervisorNode(Node):
             "procedure": self.procedure.state_dict(),
             "state": self.state,
             "detail": self.detail,
+            "clipped": sorted(self._clipped),
         }
         save_checkpoint(self.state_path, self._ckpt)
 
@@ -314,6 +318,7 @@ class SupervisorNode(Node):
             saved = restore_checkpoint(self.state_path, self._ckpt)
             procedure = RepetitiveProcedure.from_state_dict(saved.state["procedure"])
             state, detail = str(saved.state["state"]), str(saved.state["detail"])
+            self._clipped = {int(p) for p in saved.state.get("clipped", [])}
         except (HamRcError, KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"state_path: {exc}; move it away to start afresh") from None
         self.procedure = procedure
@@ -342,6 +347,7 @@ class SupervisorNode(Node):
                     "excess_time_s": r.excess_time_s,
                     "t0_s": r.t0_s,
                     "max_periods": total,
+                    "input_clipped": r.period in self._clipped,
                 },
             )
         )
