@@ -1,0 +1,208 @@
+"""Soak: an hour of simulated time with a fault every 10 periods — a benchmark, not a test.
+
+Plant, learner and supervisor run ``config/tracking.yaml`` in sim time (each its own process,
+in a DDS domain reserved by file lock, localhost discovery) for ``--periods`` periods (default
+700, about 60 min of simulated time). Every 10 periods one fault is injected, in turn:
+
+1. the learner is SIGKILLed and restarted from its checkpoint;
+2. the supervisor is SIGKILLed and restarted from its state file;
+3. bad parameters: NaN, −1 and a wrong type for ``gain``, set on the supervisor (refused);
+4. a malformed feed-forward (NaN efforts, and one of the wrong size) published to the plant;
+5. dropped samples: the plant is started with ``drop_samples`` pairs spread over the run (it
+   integrates those samples but does not publish them), so some periods go incomplete.
+
+Reported: periods completed, faults injected and survived (no node died unasked, the run
+reached its last period), samples lost beyond the injected drops (periods incomplete that no
+injected fault explains), and the RSS of every node over simulated time (first against last
+10 minutes; a restarted node is followed across its incarnations). Run it alone:
+``.venv/bin/python bench/soak.py [--periods N]`` (about 10–20 minutes of wall time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = REPO / "config" / "tracking.yaml"
+VENV_BIN = Path(sys.executable).parent
+PERIOD_SAMPLES = 5141  # one period and its rest once frozen (4 s + Δt∞ 1.141 s), for drops
+FAULTS = ("learner SIGKILL", "supervisor SIGKILL", "bad parameters", "malformed ū",
+          "dropped samples")
+
+
+def rss_mib(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        return None
+    return None
+
+
+class Stack:
+    """The three nodes as children in their own process groups; logs in ``out``."""
+
+    def __init__(self, out: Path, env: dict[str, str], periods: int, drops: list[int]) -> None:
+        self.out, self.env, self.periods = out, env, periods
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.starts: dict[str, int] = {}
+        self.ckpt = out / "checkpoints"
+        self.ckpt.mkdir(parents=True)
+        self.drops = drops
+
+    def start(self, name: str) -> None:
+        cmd = [str(VENV_BIN / name), "--ros-args", "--params-file", str(CONFIG),
+               "-p", "use_sim_time:=true"]
+        extra = {
+            "plant": [f"plant:drop_samples:={self.drops}"],
+            "learner": [f"learner:checkpoint_path:={self.ckpt / 'learner.json'}"],
+            "supervisor": [f"supervisor:state_path:={self.ckpt / 'supervisor.json'}",
+                           f"supervisor:max_periods:={self.periods}"],
+        }[name]
+        for item in extra:
+            cmd += ["-p", item]
+        self.starts[name] = self.starts.get(name, 0) + 1
+        log = (self.out / f"{name}.{self.starts[name]}.log").open("w")
+        self.procs[name] = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
+                                            stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def kill(self, name: str) -> None:
+        os.killpg(self.procs[name].pid, signal.SIGKILL)
+        self.procs[name].wait()
+
+    def dead(self) -> list[str]:
+        return [n for n, p in self.procs.items() if p.poll() is not None]
+
+    def stop(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--periods", type=int, default=700)
+    args = parser.parse_args(argv)
+    (domain,) = reserve_domains()
+    os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    from ros_helpers import StackListener  # after the domain is set
+
+    from ham_rc_msgs.msg import Feedforward
+    from ham_rc_msgs_py import names, qos
+
+    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    print(f"soak  {now}  cores {os.cpu_count()}  ROS_DOMAIN_ID {domain}  "
+          f"load {os.getloadavg()[0]:.2f}  periods {args.periods}", flush=True)
+    out = Path(tempfile.mkdtemp(prefix="ham_rc_soak_"))
+    # Dropped samples: 5 consecutive ones at the turn of this fault, every 50 periods
+    # (approximately: where they land is decided by the actual rests; some fall in a period,
+    # some in a rest).
+    drops: list[int] = []
+    for k in range(50, args.periods, 50):
+        drops += [k * PERIOD_SAMPLES + 1500, 5]
+    stack = Stack(out, dict(os.environ, PYTHONUNBUFFERED="1"), args.periods, drops)
+    rss: dict[str, list[tuple[float, float]]] = {"plant": [], "learner": [], "supervisor": []}
+    injected: list[tuple[int, str]] = []
+    started = time.monotonic()
+    with StackListener() as ros:
+        for name in ("plant", "learner", "supervisor"):
+            stack.start(name)
+        ff_pub = ros.node.create_publisher(Feedforward, names.FEEDFORWARD, qos.CONTROL)
+        next_fault, turn, last_rss = 10, 0, 0.0
+        while True:
+            reports = dict(ros.reports)
+            done = max(reports, default=0)
+            if done >= args.periods:
+                break
+            dead = [n for n in stack.dead()]
+            if dead:
+                print(f"FAIL: {dead} died (logs in {out})", flush=True)
+                break
+            if time.monotonic() - started > 3 * 3600:
+                print("FAIL: timed out", flush=True)
+                break
+            sim_s = reports[done]["t0_s"] if done else 0.0
+            if time.monotonic() - last_rss >= 5.0:
+                last_rss = time.monotonic()
+                for name, proc in stack.procs.items():
+                    value = rss_mib(proc.pid)
+                    if value is not None:
+                        rss[name].append((sim_s, value))
+            if done >= next_fault:
+                kind = FAULTS[turn % len(FAULTS)]  # "dropped samples": planned at start
+                if kind == "learner SIGKILL":
+                    stack.kill("learner")
+                    time.sleep(1.0)
+                    stack.start("learner")
+                elif kind == "supervisor SIGKILL":
+                    stack.kill("supervisor")
+                    time.sleep(1.0)
+                    stack.start("supervisor")
+                elif kind == "bad parameters":
+                    for value in (math.nan, -1.0, "fast"):
+                        (result,) = ros.set_parameters("supervisor", gain=value)
+                        assert not result.successful, "a bad gain was accepted"
+                elif kind == "malformed ū":
+                    bad = Feedforward(period=done + 3, phase=0, error_bound=0.02,
+                                      joint_names=["joint1", "joint2"], n_samples=4000,
+                                      rate_hz=1000.0, effort=[math.nan] * 8000)
+                    ff_pub.publish(bad)
+                    bad.effort = [0.0] * 7999
+                    ff_pub.publish(bad)
+                injected.append((done, kind))
+                turn += 1
+                next_fault += 10
+            time.sleep(0.2)
+        reports = dict(ros.reports)
+    wall_s = time.monotonic() - started
+    stack.stop()
+
+    completed = max(reports, default=0)
+    incomplete = sorted(p for p, r in reports.items() if r["cost"] is None)
+    killed_at = {p for p, k in injected if "SIGKILL" in k}
+    explained = {p for p in incomplete if any(0 <= p - k <= 2 for k in killed_at)}
+    dropped_at = {p for p, k in injected if k == "dropped samples"}
+    by_drop = {p for p in incomplete if any(abs(p - k) <= 3 for k in dropped_at)}
+    unexplained = [p for p in incomplete if p not in explained | by_drop]
+    sim_total = reports[completed]["t0_s"] + 4.0 if completed else 0.0
+    print(f"periods completed {completed}/{args.periods} in {wall_s / 60:.1f} min wall, "
+          f"{sim_total / 60:.1f} min simulated (x{sim_total / wall_s:.1f} real time)")
+    print(f"faults injected {len(injected)}: " + ", ".join(
+        f"{k} {sum(1 for _, x in injected if x == k)}" for k in FAULTS[:4]) +
+        f"; dropped-sample pairs {len(drops) // 2}")
+    print(f"incomplete periods {len(incomplete)}: after a kill {len(explained)}, at an injected "
+          f"drop {len(by_drop - explained)}, unexplained (samples lost) {unexplained}")
+    print(f"processes that died unasked: {stack.dead() if completed < args.periods else 'none'}")
+    window = 600.0
+    for name, series in rss.items():
+        first = [v for t, v in series if t <= window]
+        last = [v for t, v in series if t >= sim_total - window]
+        if first and last:
+            a, b = sum(first) / len(first), sum(last) / len(last)
+            print(f"RSS {name:<10} first 10 min {a:7.1f} MiB, last 10 min {b:7.1f} MiB "
+                  f"({(b - a) / a * 100:+.1f} %)")
+    print(f"logs in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
