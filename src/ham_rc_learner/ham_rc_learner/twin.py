@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from ham_rc_learner.core.config import ExperimentConfig
-from ham_rc_learner.core.memory import ReversalLearner
 from ham_rc_learner.core.procedure import (
     PeriodPlan,
     PeriodReport,
@@ -86,7 +85,9 @@ def simulate(
     n = config.n_samples
     player = player_from_parameters(config.values, n)
     plant = player.plant
-    learner = ReversalLearner(config.cost(), n, joints=plant.n_joints)
+    if plant.n_joints != config.n_joints:  # pragma: no cover - the factory checks the names
+        raise HamRcError(f"the plant has {plant.n_joints} joints, joint_names {config.n_joints}")
+    learner = config.learner()
     procedure = RepetitiveProcedure(config.procedure_settings())
     result = ExperimentResult(config)
     rate = config.rate_hz

@@ -17,6 +17,7 @@ __all__ = [
     "PLANT_EVENTS",
     "PLANT_NODE",
     "PROJECT_TOPICS",
+    "ROBOT_DESCRIPTION",
     "SRV_FREEZE",
     "SRV_RESET",
     "SRV_START",
@@ -35,6 +36,9 @@ SUPERVISOR_NODE = "supervisor"
 JOINT_STATES = "/joint_states"
 #: rosgraph_msgs/Clock, plant → all, in sim time only.
 CLOCK = "/clock"
+#: std_msgs/String, plant → all (reliable, transient local, as robot_state_publisher): the
+#: URDF of the simulated arm, so that Foxglove or RViz draw it from /joint_states.
+ROBOT_DESCRIPTION = "/robot_description"
 #: ham_rc_msgs/Feedforward, learner → plant: the feed-forward ū of one period.
 FEEDFORWARD = "/ham_rc/feedforward"
 #: ham_rc_msgs/PlantEvent, plant → learner, supervisor: period started, rest ended, input
@@ -77,5 +81,6 @@ PROJECT_TOPICS = (
     PERIOD_RESULT,
     PERIOD_REPORT,
     SUPERVISOR_STATE,
+    ROBOT_DESCRIPTION,
     "/parameter_events",
 )

@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from ham_rc_msgs_py.errors import ConfigError
+from ham_rc_msgs_py.joints import check_joint_lists, joint_list_error, resolve_joint_defaults
 from ham_rc_msgs_py.schema import BY_NAME, NODES, SCHEMA, SHARED, Param
 
 __all__ = [
@@ -33,8 +34,13 @@ __all__ = [
 ]
 
 
-def validate_value(param: Param, value: Any, where: str | None = None) -> Any:
-    """Return ``value`` converted to ``param``'s type; raise ConfigError naming the key."""
+def validate_value(
+    param: Param, value: Any, where: str | None = None, joints: int | None = None
+) -> Any:
+    """Return ``value`` converted to ``param``'s type; raise ConfigError naming the key.
+
+    With ``joints`` (n, when known) a per-joint list's length is checked too.
+    """
     key = where or param.name
 
     def fail(why: str) -> ConfigError:
@@ -72,8 +78,8 @@ def validate_value(param: Param, value: Any, where: str | None = None) -> Any:
     if param.kind in ("float[]", "str[]"):
         if not isinstance(value, (list, tuple)):
             raise fail("must be a list")
-        if param.length is not None and len(value) != param.length:
-            raise fail(f"must have {param.length} elements")
+        if joints is not None and (why := joint_list_error(param, len(value), joints)):
+            raise fail(why)
         if param.kind == "str[]":
             if not all(isinstance(v, str) for v in value):
                 raise fail("must be a list of strings")
@@ -163,7 +169,9 @@ def validate_parameters(
     """Validate a flat ``{name: value}`` dict; fill defaults; return the checked values.
 
     Parameters not used by the configured ``mode`` are skipped. Raises ConfigError naming the
-    key for an unknown key, a missing required value, or a value of the wrong type or range.
+    key for an unknown key, a missing required value, a value of the wrong type or range, or a
+    per-joint list whose length does not follow ``joint_names``
+    (:mod:`ham_rc_msgs_py.joints`, which also fills the defaults that depend on n).
     """
     known = {p.name: p for p in params}
     for key in values:
@@ -184,6 +192,8 @@ def validate_parameters(
             raise ConfigError(f"{param.name}: missing ({param.description})")
         else:
             checked[param.name] = param.default
+    check_joint_lists(checked, params)
+    resolve_joint_defaults(checked)
     return checked
 
 

@@ -6,6 +6,8 @@
 * control (feed-forward, plan, results, events): reliable and transient-local, so a node that
   joins late (or restarts) still receives the latest ones.
 * reports: reliable, transient-local and deep enough to hold a whole experiment.
+* latched (supervisor state, ``/robot_description``): reliable, transient-local, depth 1: the
+  latest one, for whoever joins (robot_state_publisher's profile for the description).
 """
 
 from __future__ import annotations

@@ -19,7 +19,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterTypeException
+from rclpy.exceptions import InvalidParameterTypeException, ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -46,8 +46,8 @@ def descriptor(param: Param) -> ParameterDescriptor:
         constraints.append(f"<= {param.upper:g}")
     if param.choices:
         constraints.append("one of " + ", ".join(param.choices))
-    if param.length is not None:
-        constraints.append(f"{param.length} elements")
+    if param.per_joint:
+        constraints.append(f"{param.per_joint} elements (n = len(joint_names))")
     d = ParameterDescriptor(
         name=param.name,
         type=_TYPES[param.kind],
@@ -88,7 +88,9 @@ def declare_schema_parameters(node: Node, params: Iterable[Param]) -> dict[str, 
     values: dict[str, Any] = {}
     for p in params:
         d = descriptor(p)
-        if p.default is None:
+        if p.default is None or (p.default == [] and not d.dynamic_typing):
+            # No value (an empty list would be typed as a byte array): the type only; a node
+            # not given the parameter then reads None, which validation fills with the default.
             default: Any = None if d.dynamic_typing else Parameter.Type(d.type)
         else:
             default = p.default
@@ -97,7 +99,10 @@ def declare_schema_parameters(node: Node, params: Iterable[Param]) -> dict[str, 
         except InvalidParameterTypeException as exc:
             given = exc.args[1] if len(exc.args) > 1 else "a value of another type"
             raise ConfigError(f"{p.name}: must be a {p.kind}, got {given!r}") from None
-        value = node.get_parameter(p.name).value
+        try:
+            value = node.get_parameter(p.name).value
+        except ParameterUninitializedException:
+            value = None  # declared by type only and not given
         values[p.name] = (
             list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
         )

@@ -27,6 +27,10 @@ class Param:
     ``kind`` is one of ``float``, ``int``, ``bool``, ``str``, ``float[]``, ``str[]``. ``owner``
     is the node that uses it (``SHARED``: every node). ``read_only`` parameters cannot change
     while a node runs; ``lower``/``upper`` bound numbers (``lower_open``: strictly greater).
+    ``per_joint`` says how a list's length follows the n joints of ``joint_names``: ``n``
+    (one value per joint), ``1|n`` (one for all joints or one per joint), ``2n`` (a pair per
+    joint) or ``kn`` (a multiple of n); a list whose default is ``[]`` may also stay empty
+    (its description says what that means). See :mod:`ham_rc_msgs_py.joints`.
     """
 
     name: str
@@ -38,7 +42,7 @@ class Param:
     upper: float | None = None
     lower_open: bool = False
     choices: tuple[str, ...] = ()
-    length: int | None = None
+    per_joint: str = ""
     read_only: bool = True
     modes: tuple[str, ...] = ("tracking", "optimal")
 
@@ -52,13 +56,24 @@ SCHEMA: tuple[Param, ...] = (
     _P("period_s", "float", None, "period L of the task [s]", lower=0.0, lower_open=True),
     _P("rate_hz", "float", 1000.0, "sample rate of plant, learner and supervisor [Hz]",
        lower=0.0, lower_open=True),
-    _P("joint_names", "str[]", ["joint1", "joint2"], "names of the two joints in JointState",
-       length=2),
+    _P("joint_names", "str[]", ["joint1", "joint2"], "names of the n ≥ 1 joints, in the order "
+       "of every per-joint list, of JointState and of the feed-forward"),
+    _P("home_position", "float[]", [], "home pose q_home: the rest pose of eq. (8) and the PD's "
+       "set-point, one per joint ([] = 0) [rad]", per_joint="n"),
+    _P("reference.kind", "str", "paper", "tracking reference: paper (θ1_d, θ2_d of §4.1; 2 "
+       "joints) or raised_cosine (per joint, out and back about home_position)",
+       choices=("paper", "raised_cosine"), modes=("tracking",)),
     _P("reference.theta2_start_fraction", "float", 0.375,
-       "θ2_d bump starts at this fraction of L and ends at 1 minus it", lower=0.0, upper=0.499,
+       "paper: θ2_d bump starts at this fraction of L and ends at 1 minus it", lower=0.0,
+       upper=0.499, modes=("tracking",)),
+    _P("reference.theta2_amplitude", "float", 1.0, "paper: peak of the θ2_d bump at L/2 [rad]",
        modes=("tracking",)),
-    _P("reference.theta2_amplitude", "float", 1.0, "peak of the θ2_d bump at L/2 [rad]",
+    _P("reference.amplitude", "float[]", [], "raised_cosine: y_d,j = home_j + A_j ½(1 − cos 2πs) "
+       "with s from 0 to 1 over the bump; A_j, one per joint [rad]", per_joint="n",
        modes=("tracking",)),
+    _P("reference.start_fraction", "float[]", [0.0], "raised_cosine: joint j's bump runs from "
+       "this fraction of L to 1 minus it (0: the whole period), one or one per joint",
+       lower=0.0, upper=0.499, per_joint="1|n", modes=("tracking",)),
     _P("optimal.k_d", "float", None, "weight k_d of the via-pose term of (28)", lower=0.0,
        modes=("optimal",)),
     _P("optimal.k_t", "float", None, "weight k_t of the time-symmetry term of (28)", lower=0.0,
@@ -70,9 +85,20 @@ SCHEMA: tuple[Param, ...] = (
     _P("optimal.via_times_s", "float[]", None, "times t_i of the desired poses [s]",
        modes=("optimal",)),
     _P("optimal.via_poses", "float[]", None,
-       "desired poses (θ1, θ2) at the t_i, flattened: [θ1(t_1), θ2(t_1), θ1(t_2), …] [rad]",
-       modes=("optimal",)),
+       "desired poses at the t_i, n per time, flattened: [q_1(t_1), …, q_n(t_1), q_1(t_2), …] "
+       "[rad]", per_joint="kn", modes=("optimal",)),
     # plant
+    _P("model", "str", "paper_two_link", "plant model: paper_two_link (the paper's arm, built in; "
+       "arm.*) or urdf (any serial, fully actuated arm from robot, simulated with Pinocchio)",
+       owner="plant", choices=("paper_two_link", "urdf")),
+    _P("robot", "str", "", "urdf model: an example-robot-data name (ur5, panda, …), "
+       "paper_two_link, or the path of a .urdf file", owner="plant"),
+    _P("locked_joints", "str[]", [], "urdf model: joints held at their neutral position and "
+       "removed from the model ([] = the named robot's default: the Panda's fingers)",
+       owner="plant"),
+    _P("friction", "float[]", [], "urdf model: joint friction D, one value or one per joint "
+       "([] = the URDF's <dynamics damping>) [N m s/rad]", owner="plant", lower=0.0,
+       per_joint="1|n"),
     _P("arm.b1", "float", 2.292, "inertia parameter b1 [kg m²]", owner="plant", lower=0.0,
        lower_open=True),
     _P("arm.b2", "float", 0.600, "inertia parameter b2 [kg m²]", owner="plant", lower=0.0,
@@ -80,20 +106,23 @@ SCHEMA: tuple[Param, ...] = (
     _P("arm.b3", "float", 0.750, "inertia parameter b3 [kg m²]", owner="plant", lower=0.0),
     _P("arm.d1", "float", 0.2415, "friction d1 [N m s/rad]", owner="plant", lower=0.0),
     _P("arm.d2", "float", 0.2457, "friction d2 [N m s/rad]", owner="plant", lower=0.0),
-    _P("kp", "float[]", None, "diagonal of the PD stiffness K_P [N m/rad]", owner="plant",
-       length=2, lower=0.0, lower_open=True),
-    _P("kd", "float[]", None, "diagonal of the PD damping K_D [N m s/rad]", owner="plant",
-       length=2, lower=0.0),
-    _P("initial_position", "float[]", [0.0, 0.0], "joint angles at Step 0 [rad]",
-       owner="plant", length=2),
+    _P("kp", "float[]", None, "diagonal of the PD stiffness K_P, one per joint [N m/rad]",
+       owner="plant", per_joint="n", lower=0.0, lower_open=True),
+    _P("kd", "float[]", None, "diagonal of the PD damping K_D, one per joint [N m s/rad]",
+       owner="plant", per_joint="n", lower=0.0),
+    _P("initial_position", "float[]", [], "joint angles at Step 0, at rest ([] = home_position) "
+       "[rad]", owner="plant", per_joint="n"),
     _P("substeps", "int", 1, "RK4 steps per sample (input held over all of them)",
        owner="plant", lower=1),
     _P("sim_time_consumers", "str[]", ["learner"],
        "sim time: nodes whose sample acks the plant waits for (flow control)", owner="plant"),
     _P("max_rest_s", "float", 30.0, "watchdog: longest rest waited for ‖x‖ < b before a fault [s]",
        owner="plant", lower=0.0, lower_open=True),
-    _P("max_position", "float", 3.0, "watchdog: |θ_j| beyond this aborts the period (ū = 0) [rad]",
-       owner="plant", lower=0.0, lower_open=True),
+    _P("max_position", "float", 3.0, "watchdog: |θ_j − home_j| beyond this aborts the period "
+       "(ū = 0) [rad]", owner="plant", lower=0.0, lower_open=True),
+    _P("position_limits", "float[]", [], "watchdog: θ_j outside [lower_j, upper_j] aborts the "
+       "period; [lower_1, upper_1, lower_2, …] ([] = the URDF's <limit> (urdf), none "
+       "(paper_two_link)) [rad]", owner="plant", per_joint="2n"),
     _P("max_velocity", "float", 20.0, "watchdog: |θ̇_j| beyond this aborts the period (ū = 0) "
        "[rad/s]", owner="plant", lower=0.0, lower_open=True),
     _P("drop_samples", "float[]", [], "test hook: [first, count, ...] pairs of sample indices the "
@@ -107,9 +136,9 @@ SCHEMA: tuple[Param, ...] = (
        "false: wait for the lifecycle transitions (ham-rc run drives them)", owner="plant"),
     _P("timing_report", "str", "", "real time: write the sample timing statistics (JSON) to this "
        "file on exit ('' = none)", owner="plant"),
-    _P("input_limit", "float[]", [500.0, 500.0],
-       "saturation |ū_j| ≤ limit_j of the feed-forward torque [N m]", owner="plant", length=2,
-       lower=0.0, lower_open=True),
+    _P("input_limit", "float[]", [], "saturation |ū_j| ≤ limit_j of the feed-forward torque, one "
+       "or one per joint ([] = 500 each (paper_two_link), the URDF's <limit effort> (urdf)) "
+       "[N m]", owner="plant", per_joint="1|n", lower=0.0, lower_open=True),
     _P("sensor.position_noise", "float", 0.0, "published q: standard deviation of the Gaussian "
        "measurement noise added to each joint angle (0 = none) [rad]", owner="plant", lower=0.0),
     _P("sensor.velocity_noise", "float", 0.0, "published q̇: standard deviation of the Gaussian "
@@ -123,8 +152,12 @@ SCHEMA: tuple[Param, ...] = (
        "refuse (play ū = 0 for that period)", owner="plant", choices=("clip", "refuse")),
     _P("checkpoint_path", "str", "", "learner: file its memory is saved to after every update "
        "and restored from at start ('' = none)", owner="learner"),
+    _P("gain_weights", "float[]", [], "per-joint learning gain K_j = K · w_j, in the update and "
+       "the measured step's direction; one per joint ([] = the same K on every joint)",
+       owner="learner", per_joint="n", lower=0.0, lower_open=True),
     # supervisor
-    _P("gain", "float", None, "learning gain K of the update law", owner="supervisor",
+    _P("gain", "float", None, "learning gain K of the update law (per joint: times the "
+       "learner's gain_weights)", owner="supervisor",
        lower=0.0, lower_open=True, read_only=False),
     _P("gain_decay", "float", 1.0, "K(i) = gain · gain_decay^(i−1); 1 keeps K constant",
        owner="supervisor", lower=0.0, lower_open=True, upper=1.0, read_only=False),
@@ -149,7 +182,7 @@ SCHEMA: tuple[Param, ...] = (
        choices=("paper", "bounded"), read_only=False),
     _P("perturbation_amplitude", "float[]", [5.0], "bounded perturbation: peak torque, one for "
        "all joints or one per joint [N m]", owner="supervisor", lower=0.0, lower_open=True,
-       read_only=False),
+       per_joint="1|n", read_only=False),
     _P("step_size", "str", "fixed", "fixed: K(i) (the paper); measured: a trial period, then the "
        "base at the exact line-search minimum it measures", owner="supervisor",
        choices=("fixed", "measured"), read_only=False),

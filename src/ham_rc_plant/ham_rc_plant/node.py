@@ -7,6 +7,10 @@ at rest with ū = 0. Deactivation lets the current period play to its end, then 
 With ``auto_activate`` (the default) it configures and activates itself at start; ``ham-rc
 run`` instead drives the transitions through the standard lifecycle services.
 
+The arm is the config's ``model`` (the paper's two-link arm, or a URDF arm through Pinocchio:
+:mod:`ham_rc_plant.factory`); its URDF goes out once on ``/robot_description`` (latched), in
+every lifecycle state, like the joint states.
+
 It plays the feed-forward it is given through :class:`~ham_rc_plant.player.PeriodPlayer` (all
 the logic; this is the ROS adapter), and refuses one made for other joints, another period
 length or another rate like any malformed one (an INPUT_REJECTED plant event). Real time: a
@@ -34,7 +38,7 @@ from rclpy.duration import Duration
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import UInt64
+from std_msgs.msg import String, UInt64
 
 from ham_rc_msgs.msg import Feedforward, PlantEvent
 from ham_rc_msgs_py import names, qos
@@ -49,7 +53,7 @@ from ham_rc_msgs_py.conversions import (
 from ham_rc_msgs_py.params import ConfigError, params_for, samples_per_period, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import guarded, log_limited, run_node
-from ham_rc_plant.factory import player_from_parameters
+from ham_rc_plant.factory import player_from_parameters, robot_description
 from ham_rc_plant.player import Command
 from ham_rc_plant.realtime import DeadlineClock
 
@@ -81,6 +85,11 @@ class PlantNode(LifecycleNode):
 
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
         self.pub_events = self.create_publisher(PlantEvent, names.PLANT_EVENTS, qos.CONTROL)
+        # The arm's URDF, latched as robot_state_publisher does: Foxglove/RViz draw it.
+        self.pub_description = self.create_publisher(
+            String, names.ROBOT_DESCRIPTION, qos.LATCHED
+        )
+        self.pub_description.publish(String(data=robot_description(v)))
         self.pub_clock = (
             self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
         )

@@ -4,8 +4,8 @@
 first sample where the rest condition ‖x‖ < b (eq. 8) holds, plays its ū (ū ≡ 0 outside
 periods), saturates (an ``input_clipped`` event) or refuses (``input_rejected``) ū beyond
 ``input_limit``, and queues the events the node publishes. Its watchdog aborts a period whose
-|θ| or |θ̇| leaves the limits (ū ≡ 0, queue dropped, later plans refused) and reports a rest
-longer than ``max_rest_samples``.
+|θ − home| or |θ̇| leaves the limits, or a θ_j its ``position_limits`` (a URDF's) (ū ≡ 0, queue
+dropped, later plans refused), and reports a rest longer than ``max_rest_samples``.
 """
 
 from __future__ import annotations
@@ -45,7 +45,9 @@ class _Playing:
 @dataclass
 class PeriodPlayer:
     """See the module docstring. ``input_limit`` saturates ū per joint (policy ``clip``) or
-    makes a command that exceeds it be refused (policy ``refuse``)."""
+    makes a command that exceeds it be refused (policy ``refuse``). ``home`` is the pose
+    ``max_position`` is measured from (None: the origin); ``position_limits`` one
+    ``(lower, upper)`` pair per joint (None: none)."""
 
     plant: SampledPlant
     n_samples: int
@@ -54,6 +56,8 @@ class PeriodPlayer:
     max_position: float = math.inf
     max_velocity: float = math.inf
     max_rest_samples: int | None = None
+    home: Sequence[float] | None = None
+    position_limits: Sequence[tuple[float, float]] | None = None
     outbox: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -71,6 +75,15 @@ class PeriodPlayer:
         if len(limit) != n:
             raise ValueError(f"input_limit must have {n} values, got {len(limit)}")
         self._limit = np.asarray(limit, dtype=float)
+        self._home = None if self.home is None else tuple(float(h) for h in self.home)
+        self._bounds = (
+            None
+            if self.position_limits is None
+            else tuple((float(lo), float(hi)) for lo, hi in self.position_limits)
+        )
+        for name, values in (("home", self._home), ("position_limits", self._bounds)):
+            if values is not None and len(values) != n:
+                raise ValueError(f"{name} must have {n} entries, got {len(values)}")
         self._zero = (0.0,) * n
         self.refuse_up_to = 0  # after a watchdog trip: periods <= this are refused
         self.active = True  # plays the commands it is given (the plant node's "active" state)
@@ -228,9 +241,19 @@ class PeriodPlayer:
                 self._close(p)
 
     def _limits_exceeded(self) -> str | None:
-        q_max = max(abs(v) for v in self.plant.position)
-        if q_max > self.max_position:
-            return f"|θ| = {q_max:.3g} rad beyond max_position {self.max_position:g}"
+        position = self.plant.position
+        if self._home is None:
+            q_max = max(abs(v) for v in position)
+            if q_max > self.max_position:
+                return f"|θ| = {q_max:.3g} rad beyond max_position {self.max_position:g}"
+        else:
+            q_max = max(abs(v - h) for v, h in zip(position, self._home, strict=True))
+            if q_max > self.max_position:
+                return f"|θ − home| = {q_max:.3g} rad beyond max_position {self.max_position:g}"
+        if self._bounds is not None:
+            for j, (v, (lo, hi)) in enumerate(zip(position, self._bounds, strict=True)):
+                if not lo <= v <= hi:
+                    return f"θ{j + 1} = {v:.3g} rad outside its position limits [{lo:g}, {hi:g}]"
         v_max = max(abs(v) for v in self.plant.velocity)
         if v_max > self.max_velocity:
             return f"|θ̇| = {v_max:.3g} rad/s beyond max_velocity {self.max_velocity:g}"

@@ -2,7 +2,9 @@
 
 Tracking: ``fig05_joint_angles.png``, ``fig06_late_period.png``, ``fig07_cost.png``,
 ``fig08_excess_time.png``; optimal: ``fig10_cost.png``, ``fig11_theta1.png``,
-``fig12_excess_time.png``. One panel per joint where a figure shows joint angles.
+``fig12_excess_time.png``. One panel per joint where a figure shows joint angles (for the
+paper's two joints Fig. 6 shows both in one panel and Fig. 11 shows θ1, as the paper does).
+Joints are labelled θ1, θ2, … or, for a URDF arm, by their names.
 """
 
 from __future__ import annotations
@@ -35,6 +37,12 @@ def _new_figure(rows: int = 1, height: float = 4.0, width: float = 8.0):
     fig = Figure(figsize=(width, height), layout="constrained")
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     return fig, axes
+
+
+def _label(result: AnalysisResult, j: int) -> str:
+    """θ1, θ2, … for the paper's joint1, joint2, …; a URDF arm's joints by their names."""
+    names = list(result.config["joint_names"])
+    return f"θ{j + 1}" if names[j] == f"joint{j + 1}" else names[j].replace("_", " ")
 
 
 def _save(fig, path: Path) -> Path:
@@ -144,7 +152,8 @@ def _fig_joint_angles(bag: Any, result: AnalysisResult):
     config = result.config
     rate, n_samples = config.rate_hz, config.n_samples
     shown = result.periods[:8]
-    fig, axes = _new_figure(2, 5.5, width=9.5)
+    joints = config.n_joints
+    fig, axes = _new_figure(joints, 5.5 if joints <= 2 else 1.6 * joints + 1.0, width=9.5)
     if not shown:
         return fig
     first = shown[0].start_sample
@@ -160,7 +169,8 @@ def _fig_joint_angles(bag: Any, result: AnalysisResult):
     reference = config.reference()
     times = config.times()
     for j, ax in enumerate(axes):
-        ax.plot(t, q[:, j], color=f"C{j}", lw=1.2, label=f"θ{j + 1} (measured)")
+        name = _label(result, j)
+        ax.plot(t, q[:, j], color=f"C{j}", lw=1.2, label=f"{name} (measured)")
         for k, p in enumerate(shown):
             ax.axvspan(
                 p.t0_s,
@@ -176,7 +186,7 @@ def _fig_joint_angles(bag: Any, result: AnalysisResult):
                 color="k",
                 ls="--",
                 lw=0.7,
-                label=f"θ{j + 1}$_d$ (reference)" if k == 0 else None,
+                label=f"{name}$_d$ (reference)" if k == 0 else None,
             )
             if j == 0:
                 ax.text(
@@ -188,12 +198,13 @@ def _fig_joint_angles(bag: Any, result: AnalysisResult):
                     va="bottom",
                     fontsize=8,
                 )
-        ax.set_ylabel(f"θ{j + 1} [rad]")
+        ax.set_ylabel(f"{name} [rad]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     axes[-1].set_xlabel("time t [s]")
+    angles = "θ1, θ2" if joints == 2 else f"of the {joints} joints"
     fig.suptitle(
-        f"Fig. 5: joint angles θ1, θ2 in periods {shown[0].period}–{shown[-1].period} "
+        f"Fig. 5: joint angles {angles} in periods {shown[0].period}–{shown[-1].period} "
         "(period i on top)"
     )
     return fig
@@ -201,28 +212,50 @@ def _fig_joint_angles(bag: Any, result: AnalysisResult):
 
 def _fig_late(result: AnalysisResult, period: int):
     config = result.config
-    fig, (ax,) = _new_figure(1, 4.5)
+    joints = config.n_joints
+    together = joints <= 2  # the paper's figure: both joints in one panel
+    fig, axes = _new_figure(1 if together else joints, 4.5 if together else 1.5 * joints + 1.0)
     y = result.outputs[period]
     times, reference = config.times(), config.reference()
-    for j in range(2):
-        ax.plot(times, y[:, j], color=f"C{j}", lw=1.5, label=f"θ{j + 1}")
-        ax.plot(times, reference[:, j], color=f"C{j}", ls="--", lw=1.0, label=f"θ{j + 1}$_d$")
+    for j in range(joints):
+        ax = axes[0 if together else j]
+        name = _label(result, j)
+        ax.plot(times, y[:, j], color=f"C{j}", lw=1.5, label=name)
+        ax.plot(times, reference[:, j], color=f"C{j}", ls="--", lw=1.0, label=f"{name}$_d$")
+        ax.set_ylabel("joint angle [rad]" if together else f"{name} [rad]")
+        ax.set_xlim(0, config.period_s)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
     phase = next(p.phase.value for p in result.periods if p.period == period)
     cost = next(p.cost for p in result.periods if p.period == period)
-    ax.set_xlabel("time in the period t − t$_0$ [s]")
-    ax.set_ylabel("joint angle [rad]")
-    ax.set_xlim(0, config.period_s)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(
-        f"Fig. 6: θ1, θ2 and their references in period {period} ({phase}, Γ = {_fmt(cost, '.3g')})"
-    )
+    axes[-1].set_xlabel("time in the period t − t$_0$ [s]")
+    angles = "θ1, θ2" if joints == 2 else "the joint angles"
+    title = f"Fig. 6: {angles} and their references in period {period} ({phase}, Γ = "
+    title += f"{_fmt(cost, '.3g')})"
+    (axes[0].set_title if together else fig.suptitle)(title)
     return fig
 
 
 def _fig_theta1(result: AnalysisResult):
+    """Fig. 11: θ1 of the paper's arm; every joint, one panel each, for a larger arm."""
     config = result.config
-    fig, (ax,) = _new_figure(1, 4.5, width=9.0)
+    joints = 1 if config.n_joints == 2 else config.n_joints
+    fig, axes = _new_figure(joints, 4.5 if joints == 1 else 1.5 * joints + 1.0, width=9.0)
+    for j, ax in enumerate(axes):
+        _theta_panel(result, ax, j, legend=j == 0)
+    shown = [p for p in FIG11_PERIODS if p in result.outputs]
+    phases = {p.period: p.phase for p in result.periods}
+    what = "θ1" if joints == 1 else "every joint"
+    title = f"Fig. 11: response of {what} in periods 1, 2, 5, 10, 20, …" + (
+        " (dashed: perturbed)" if any(phases[p] is Phase.PERTURBED for p in shown) else ""
+    )
+    (axes[0].set_title if joints == 1 else fig.suptitle)(title)
+    axes[-1].set_xlabel("time in the period t − t$_0$ [s]")
+    return fig
+
+
+def _theta_panel(result: AnalysisResult, ax: Any, j: int, legend: bool) -> None:
+    config = result.config
     times = config.times()
     shown = [p for p in FIG11_PERIODS if p in result.outputs]
     import matplotlib as mpl
@@ -239,7 +272,7 @@ def _fig_theta1(result: AnalysisResult):
         perturbed = phases[p] is Phase.PERTURBED  # ū + εR∂Γ/∂y: drawn dashed
         ax.plot(
             times,
-            result.outputs[p][:, 0],
+            result.outputs[p][:, j],
             color=colour,
             lw=1.0 if perturbed else 1.8,
             ls="--" if perturbed else "-",
@@ -247,21 +280,17 @@ def _fig_theta1(result: AnalysisResult):
             label=f"period {p}" + (" (perturbed)" if perturbed else ""),
         )
     poses = v["optimal.via_poses"]
+    name = _label(result, j)
     ax.plot(
         v["optimal.via_times_s"],
-        poses[0::2],
+        poses[j :: config.n_joints],
         "kx",
         ms=9,
         mew=2,
-        label="desired θ1 at t$_i$ (F(t) ≠ 0 shaded)",
+        label=f"desired {name} at t$_i$ (F(t) ≠ 0 shaded)",
     )
-    ax.set_xlabel("time in the period t − t$_0$ [s]")
-    ax.set_ylabel("θ1 [rad]")
+    ax.set_ylabel(f"{name} [rad]")
     ax.set_xlim(0, config.period_s)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
-    ax.set_title(
-        "Fig. 11: response of θ1 in periods 1, 2, 5, 10, 20, …"
-        + (" (dashed: perturbed)" if any(phases[p] is Phase.PERTURBED for p in shown) else "")
-    )
-    return fig
+    if legend:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)

@@ -42,8 +42,12 @@ __all__ = ["ArimotoGains", "arimoto_update", "simulate_arimoto"]
 Gain = float | Sequence[float]
 
 
-def _per_joint(value: Gain, name: str) -> np.ndarray:
-    gain = np.broadcast_to(np.asarray(value, dtype=float), (2,)).copy()
+def _per_joint(value: Gain, name: str, joints: int | None = None) -> np.ndarray:
+    gain = np.asarray(value, dtype=float)
+    if gain.ndim > 1 or (joints is not None and gain.ndim == 1 and gain.size not in (1, joints)):
+        raise ValueError(f"{name}: needs one value or one per joint ({joints}), got {value!r}")
+    if joints is not None:
+        gain = np.broadcast_to(gain, (joints,)).copy()
     if not np.all(np.isfinite(gain)) or np.any(gain < 0):
         raise ValueError(
             f"{name}: must be finite and >= 0 (one value or one per joint), got {value!r}"
@@ -55,7 +59,7 @@ def _per_joint(value: Gain, name: str) -> np.ndarray:
 class ArimotoGains:
     """Gains of the PD learning law: Γ_p [N m/rad], Γ_d [N m s/rad], the lead s [samples].
 
-    Γ_p and Γ_d are diagonal: one value for both joints, or one per joint.
+    Γ_p and Γ_d are diagonal: one value for every joint, or one per joint.
     """
 
     proportional: Gain
@@ -86,16 +90,17 @@ def arimoto_update(
 ) -> np.ndarray:
     """Return the next input ``ū + Γ_p e_{k+s} + Γ_d ė_{k+s}`` with ``e = y_d − y``.
 
-    ``u``, ``y`` and ``reference`` have shape ``(N, 2)`` on the period grid ``t_k = k / rate``;
-    ė is ``numpy.gradient(e, 1 / rate)`` along time.
+    ``u``, ``y`` and ``reference`` have shape ``(N, n)`` on the period grid ``t_k = k / rate``
+    (n joints, one learning law per joint); ė is ``numpy.gradient(e, 1 / rate)`` along time.
     """
     u = np.asarray(u, dtype=float)
     e = np.asarray(reference, dtype=float) - np.asarray(y, dtype=float)
-    if u.shape != e.shape or u.ndim != 2 or u.shape[1] != 2:
-        raise ValueError(f"u, y and reference must share a shape (N, 2), got {u.shape}, {e.shape}")
+    if u.shape != e.shape or u.ndim != 2:
+        raise ValueError(f"u, y and reference must share a shape (N, n), got {u.shape}, {e.shape}")
     edot = np.gradient(e, 1.0 / rate_hz, axis=0)
-    kp = _per_joint(gains.proportional, "proportional")
-    kd = _per_joint(gains.derivative, "derivative")
+    joints = u.shape[1]
+    kp = _per_joint(gains.proportional, "proportional", joints)
+    kd = _per_joint(gains.derivative, "derivative", joints)
     return u + kp * _shift_ahead(e, gains.lead) + kd * _shift_ahead(edot, gains.lead)
 
 
@@ -126,7 +131,7 @@ def simulate_arimoto(
     bound = config["error_bound"]
     max_rest = config.max_rest_samples()
     replay_best = FreezeReplay(config["freeze_replay"]) is FreezeReplay.BEST
-    shape = (config.n_samples, 2)
+    shape = (config.n_samples, plant.n_joints)
     u = np.zeros(shape) if initial_input is None else np.array(initial_input, dtype=float)
     if u.shape != shape:
         raise ValueError(f"initial input must have shape {shape}, got {u.shape}")

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ham_rc_learner.core.laws import OptimalCost, ReversalCost, TrackingCost
+from ham_rc_learner.core.memory import ReversalLearner
 from ham_rc_learner.core.plans import (
     Direction,
     FreezeReplay,
@@ -22,6 +23,7 @@ from ham_rc_learner.core.plans import (
     StopRule,
 )
 from ham_rc_learner.core.references import (
+    raised_cosine_reference,
     sample_times,
     tracking_reference,
     via_reference,
@@ -83,22 +85,28 @@ class ExperimentConfig:
         n = samples_per_period(v["period_s"], v["rate_hz"])
         object.__setattr__(self, "n_samples", n)
         joints = len(v["joint_names"])
-        amplitude = v.get("perturbation_amplitude", [])  # a supervisor's parameter
-        if amplitude and len(amplitude) not in (1, joints):
-            raise ConfigError(
-                f"perturbation_amplitude: needs 1 value or one per joint ({joints}), "
-                f"got {len(amplitude)}"
-            )
+        if v["mode"] == "tracking":
+            kind = v["reference.kind"]
+            if kind == "paper" and joints != 2:
+                raise ConfigError(
+                    f"reference.kind: paper (θ1_d, θ2_d of §4.1) is a reference for 2 joints, "
+                    f"joint_names has {joints}; use raised_cosine with reference.amplitude"
+                )
+            if kind == "raised_cosine" and not v["reference.amplitude"]:
+                raise ConfigError(
+                    f"reference.amplitude: missing (raised_cosine needs one amplitude per joint, "
+                    f"{joints})"
+                )
         if v.get("direction") == "conjugate" and v.get("step_size") != "measured":
             raise ConfigError("direction: conjugate needs step_size: measured (a line search)")
         if v["mode"] == "optimal":
             times, poses = v["optimal.via_times_s"], v["optimal.via_poses"]
             if not times:
                 raise ConfigError("optimal.via_times_s: needs at least one time")
-            if len(poses) != 2 * len(times):
+            if len(poses) != joints * len(times):
                 raise ConfigError(
-                    f"optimal.via_poses: needs 2 values per via time ({2 * len(times)}), "
-                    f"got {len(poses)}"
+                    f"optimal.via_poses: needs {joints} values (one per joint) per via time "
+                    f"({joints * len(times)}), got {len(poses)}"
                 )
             if any(not 0.0 <= t <= v["period_s"] for t in times):
                 raise ConfigError(f"optimal.via_times_s: must lie in [0, period_s], got {times}")
@@ -127,16 +135,43 @@ class ExperimentConfig:
         t = self.times()
         v = self.values
         if self.mode == "tracking":
-            return tracking_reference(
+            if v["reference.kind"] == "raised_cosine":
+                return raised_cosine_reference(
+                    t,
+                    self.period_s,
+                    self.home(),
+                    v["reference.amplitude"],
+                    v["reference.start_fraction"],
+                )
+            reference = tracking_reference(
                 t,
                 self.period_s,
                 v["reference.theta2_start_fraction"],
                 v["reference.theta2_amplitude"],
             )
-        poses = [
-            v["optimal.via_poses"][2 * i : 2 * i + 2] for i in range(len(v["optimal.via_times_s"]))
-        ]
-        return via_reference(t, v["optimal.via_times_s"], np.asarray(poses, dtype=float))
+            home = self.home()
+            return reference + home if np.any(home != 0.0) else reference
+        n = self.n_joints
+        poses = np.reshape(np.asarray(v["optimal.via_poses"], dtype=float), (-1, n))
+        return via_reference(t, v["optimal.via_times_s"], poses)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(self.values["joint_names"])
+
+    @property
+    def n_joints(self) -> int:
+        """The number n of joints (``len(joint_names)``)."""
+        return len(self.values["joint_names"])
+
+    def home(self) -> np.ndarray:
+        """Return the home pose q_home (zero unless ``home_position`` says otherwise)."""
+        return np.asarray(self.values["home_position"], dtype=float)
+
+    def gain_weights(self) -> np.ndarray | None:
+        """Return the per-joint weights w of the learning gain (None: the same K everywhere)."""
+        weights = self.values.get("gain_weights") or []
+        return np.asarray(weights, dtype=float) if weights else None
 
     def cost(self) -> ReversalCost:
         """Return the cost of the experiment: (26) for tracking, (28) for optimal."""
@@ -170,6 +205,12 @@ class ExperimentConfig:
             step_size=StepSize(v["step_size"]),
             direction=Direction(v["direction"]),
             min_improvement=v["min_improvement"],
+        )
+
+    def learner(self) -> ReversalLearner:
+        """Return a fresh learner memory: cost, N, n joints and the per-joint gain weights."""
+        return ReversalLearner(
+            self.cost(), self.n_samples, joints=self.n_joints, gain_weights=self.gain_weights()
         )
 
     def plant(self) -> SampledPlant:

@@ -165,13 +165,14 @@ def updated_input(
     u: np.ndarray,
     y: np.ndarray,
     y_perturbed: np.ndarray,
-    gain: float,
+    gain: float | np.ndarray,
     epsilon: float,
 ) -> np.ndarray:
     """Return the next base input ``ū (1 − k_u K) − (K / ε) R(y' − y)`` (second lines).
 
     ``(y' − y) / ε`` approximates ``dΣ(ū)(R ∂Γ/∂y)``; by eq. (5) its reversal is the adjoint
-    ``(dΣ)*(∂Γ/∂y)``, so this is a steepest-descent step of size K on Γ.
+    ``(dΣ)*(∂Γ/∂y)``, so this is a steepest-descent step of size K on Γ. ``gain`` may hold one
+    K per joint (shape ``(n,)``, a diagonal gain): the step ``−diag(K) ∇Γ`` still descends.
     """
     return np.asarray(u) * (1.0 - cost.input_weight * gain) - (gain / epsilon) * reverse(
         np.asarray(y_perturbed) - np.asarray(y)

@@ -66,17 +66,28 @@ def conjugate_direction(
     previous_gradient: np.ndarray | None,
     previous_direction: np.ndarray | None,
     rate_hz: float,
+    weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """Return the PR+ direction ``−g + β p₋`` with ``β = max(0, ⟨g, g − g₋⟩ / ⟨g₋, g₋⟩)``.
 
     Without a previous pair, or when the result would not descend (⟨p, g⟩ ≥ 0), it is −g.
+    With per-joint ``weights`` w (a gain K_j = K w_j per joint) it is preconditioned by
+    W = diag(w): z = W g replaces g in ``−z + β p₋`` and in β's numerators and denominators
+    (``β = ⟨z, g − g₋⟩ / ⟨z₋, g₋⟩``), i.e. PR+ on the coordinates W^{−½} ū; −W g is still a
+    descent direction since W is positive.
     """
     g = np.asarray(gradient, dtype=float)
+    z = g if weights is None else np.asarray(weights, dtype=float) * g
     if previous_gradient is None or previous_direction is None:
-        return -g
-    norm = inner(previous_gradient, previous_gradient, rate_hz)
+        return -z
+    z_prev = (
+        previous_gradient
+        if weights is None
+        else np.asarray(weights, dtype=float) * np.asarray(previous_gradient)
+    )
+    norm = inner(z_prev, previous_gradient, rate_hz)
     if not norm > 0.0:
-        return -g
-    beta = max(0.0, inner(g, g - previous_gradient, rate_hz) / norm)
-    p = -g + beta * np.asarray(previous_direction)
-    return p if inner(p, g, rate_hz) < 0.0 else -g
+        return -z
+    beta = max(0.0, inner(z, g - previous_gradient, rate_hz) / norm)
+    p = -z + beta * np.asarray(previous_direction)
+    return p if inner(p, g, rate_hz) < 0.0 else -z

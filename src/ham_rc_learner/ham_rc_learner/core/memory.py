@@ -9,6 +9,11 @@ perturbed period used (``epsilons``: the update divides by that ε, whatever a l
 and for each trial period its measured gradient and direction (``gradients``, ``directions``) and
 for each line-step base the trial it lies on (``lines``), from which a conjugate direction is
 formed. Signals have shape ``(N, n)``; n is taken from ``initial_input`` (default 2 joints).
+
+The learning gain K of a plan may be weighted per joint (``gain_weights`` w: K_j = K w_j, a
+diagonal gain acting on the input side): the update is ``ū − diag(K w) ∇Γ`` and a trial's
+direction ``−diag(w) ∇Γ`` (preconditioned PR+ for conjugate directions), still descent
+directions of Γ. Without weights K is the same on every joint (the paper).
 """
 
 from __future__ import annotations
@@ -43,6 +48,7 @@ class ReversalLearner:
     :param initial_input: ū_init of Step 0 (default ū ≡ 0 on ``joints`` joints).
     :param keep: how many of the most recent periods are kept besides those the current plan
         names (older ones are dropped: plans only ever name recent or referenced periods).
+    :param gain_weights: w, one positive weight per joint (None: the same K on every joint).
     """
 
     def __init__(
@@ -52,6 +58,7 @@ class ReversalLearner:
         initial_input: np.ndarray | None = None,
         keep: int = 4,
         joints: int = 2,
+        gain_weights: np.ndarray | None = None,
     ) -> None:
         self.cost = cost
         self.n_samples = int(n_samples)
@@ -65,6 +72,14 @@ class ReversalLearner:
             raise LearnerError(f"initial input must have shape {shape}")
         self.shape = shape
         self.keep = keep
+        self.gain_weights: np.ndarray | None = None
+        if gain_weights is not None:
+            weights = np.array(gain_weights, dtype=float)
+            if weights.shape != (shape[1],) or not np.all(np.isfinite(weights) & (weights > 0)):
+                raise LearnerError(
+                    f"gain weights must be {shape[1]} positive numbers, got {weights.tolist()}"
+                )
+            self.gain_weights = weights
         self.inputs: dict[int, np.ndarray] = {}
         self.outputs: dict[int, np.ndarray] = {}
         self.epsilons: dict[int, float] = {}
@@ -91,7 +106,7 @@ class ReversalLearner:
                 self._input(plan.base),
                 self._output(plan.base),
                 self._output(plan.perturbed),
-                plan.gain,
+                self._gain(plan.gain),
                 self.epsilon_of(plan.perturbed, plan.epsilon),
             )
         elif plan.action is Action.TRIAL:
@@ -110,6 +125,10 @@ class ReversalLearner:
         self._prune()
         return u
 
+    def _gain(self, gain: float) -> float | np.ndarray:
+        """K, or K w per joint (broadcast along the joints of a signal)."""
+        return gain if self.gain_weights is None else gain * self.gain_weights
+
     def epsilon_of(self, perturbed: int | None, default: float) -> float:
         """Return the ε the perturbed period used (``default`` for one this memory never saw)."""
         return self.epsilons.get(perturbed, default) if perturbed is not None else default
@@ -123,13 +142,17 @@ class ReversalLearner:
         epsilon = self.epsilon_of(plan.perturbed, plan.epsilon)
         grad = measured_gradient(self.cost, u, y, self._output(plan.perturbed), epsilon)
         previous = self.lines.get(base) if plan.conjugate else None
-        p = (
-            conjugate_direction(
-                grad, self.gradients.get(previous), self.directions.get(previous), self.cost.rate_hz
+        w = self.gain_weights
+        if previous is not None:
+            p = conjugate_direction(
+                grad,
+                self.gradients.get(previous),
+                self.directions.get(previous),
+                self.cost.rate_hz,
+                w,
             )
-            if previous is not None
-            else -grad
-        )
+        else:
+            p = -grad if w is None else -(w * grad)
         self.gradients[plan.period] = grad
         self.directions[plan.period] = p
         self.trials[plan.period] = base

@@ -1,5 +1,10 @@
 """Reference signals of the paper's §4: the tracking reference y_d and the window F(t).
 
+For an arm of n joints :func:`raised_cosine_reference` is the tracking task: every joint goes
+out from its home pose and back, a raised cosine, time-symmetric about L/2 and at rest (zero
+velocity) at t = 0 and L; the paper's θ1_d is its special case for one joint from 0 over the
+whole period.
+
 All signals are evaluated on the period's sample grid ``t_k = k / rate``, ``k = 0, …, N − 1``
 (see :func:`sample_times`), the grid on which the learner buffers the outputs.
 """
@@ -13,6 +18,7 @@ import numpy as np
 from ham_rc_msgs_py.params import samples_per_period
 
 __all__ = [
+    "raised_cosine_reference",
     "sample_times",
     "theta1_reference",
     "theta2_reference",
@@ -67,6 +73,37 @@ def tracking_reference(
             theta2_reference(t, period_s, theta2_start_fraction, theta2_amplitude),
         ]
     )
+
+
+def raised_cosine_reference(
+    t: np.ndarray,
+    period_s: float,
+    home: np.ndarray | list[float],
+    amplitude: np.ndarray | list[float],
+    start_fraction: np.ndarray | list[float] | float = 0.0,
+) -> np.ndarray:
+    """Return y_d of shape ``(len(t), n)``: ``y_d,j = home_j + A_j ½(1 − cos 2π s_j(t))``.
+
+    ``s_j(t) = (t − f_j L) / ((1 − 2 f_j) L)`` runs from 0 to 1 over joint j's bump, which lies
+    in ``[f_j L, (1 − f_j) L]`` (``f_j`` = ``start_fraction``, one value or one per joint;
+    0: the whole period); outside it ``y_d,j = home_j``. Each joint is time-symmetric about L/2,
+    C¹, and starts and ends at home with zero velocity (C^∞ and L-periodic for f_j = 0).
+    """
+    t = np.asarray(t, dtype=float)
+    home = np.asarray(home, dtype=float)
+    amplitude = np.asarray(amplitude, dtype=float)
+    if home.ndim != 1 or amplitude.shape != home.shape:
+        raise ValueError(
+            f"home and amplitude must be one value per joint, got {home.shape}, {amplitude.shape}"
+        )
+    fraction = np.broadcast_to(np.asarray(start_fraction, dtype=float), home.shape)
+    if np.any(fraction < 0.0) or np.any(fraction >= 0.5):
+        raise ValueError(f"start_fraction must lie in [0, 0.5), got {fraction.tolist()}")
+    start = fraction * period_s
+    phase = (t[:, None] - start[None, :]) / (period_s - 2.0 * start)[None, :]
+    inside = (phase >= 0.0) & (phase <= 1.0)
+    bump = np.where(inside, 0.5 * (1.0 - np.cos(2.0 * np.pi * phase)), 0.0)
+    return home[None, :] + amplitude[None, :] * bump
 
 
 def window(t: np.ndarray, centres: list[float] | np.ndarray, delta: float) -> np.ndarray:

@@ -27,7 +27,7 @@ from ham_rc_learner.core.checkpoint import (
     startup_config,
 )
 from ham_rc_learner.core.config import ExperimentConfig
-from ham_rc_learner.core.memory import LearnerError, ReversalLearner
+from ham_rc_learner.core.memory import LearnerError
 from ham_rc_learner.core.procedure import Action, PeriodPlan, Phase
 from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 from ham_rc_msgs.msg import PeriodPlan as PeriodPlanMsg
@@ -77,9 +77,7 @@ class LearnerNode(Node):
         values = validate_parameters(declare_schema_parameters(self, params), params)
         self.add_on_set_parameters_callback(schema_validator(params))
         self.config = ExperimentConfig(values)
-        self.learner = ReversalLearner(
-            self.config.cost(), self.config.n_samples, joints=len(values["joint_names"])
-        )
+        self.learner = self.config.learner()  # n joints, the per-joint gain weights
         self.buffer = PeriodBuffer(self.config.n_samples)
         self.rate_hz = self.config.rate_hz
         self.epoch_ns: int | None = None

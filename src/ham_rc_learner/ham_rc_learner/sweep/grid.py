@@ -105,9 +105,9 @@ def parse_key(text: str) -> ParamKey:
     return ParamKey(label, section, param)
 
 
-def _check(key: ParamKey, value: Any) -> Any:
+def _check(key: ParamKey, value: Any, joints: int | None) -> Any:
     try:
-        return validate_value(key.param, value, where=key.text)
+        return validate_value(key.param, value, where=key.text, joints=joints)
     except ConfigError as exc:
         if key.param.kind.endswith("[]") and not isinstance(value, list):
             raise SweepError(f"{exc} ({LIST_HINT})") from None
@@ -121,8 +121,9 @@ def _split(option: str, what: str) -> tuple[ParamKey, str]:
     return parse_key(text), values.strip()
 
 
-def parse_grid_option(option: str) -> Axis:
-    """Return the axis of ``--grid KEY=V1,V2,…``, every value validated for that key."""
+def parse_grid_option(option: str, joints: int | None = None) -> Axis:
+    """Return the axis of ``--grid KEY=V1,V2,…``, every value validated for that key (a
+    per-joint list's length too, given the number of ``joints``)."""
     key, text = _split(option, "--grid")
     try:
         raw = _load(f"[{text}]")
@@ -132,7 +133,7 @@ def parse_grid_option(option: str) -> Axis:
         ) from None
     if not isinstance(raw, list) or not raw:
         raise SweepError(f"{key.text}: no values")
-    values = tuple(_check(key, v) for v in raw)
+    values = tuple(_check(key, v, joints) for v in raw)
     seen: set[str] = set()
     for v in values:
         text_v = format_value(v)
@@ -142,14 +143,14 @@ def parse_grid_option(option: str) -> Axis:
     return Axis(key, values)
 
 
-def parse_set_option(option: str) -> tuple[ParamKey, Any]:
+def parse_set_option(option: str, joints: int | None = None) -> tuple[ParamKey, Any]:
     """Return the key and validated value of ``--set KEY=VALUE`` (one YAML value)."""
     key, text = _split(option, "--set")
     try:
         raw = _load(text) if text else None
     except yaml.YAMLError:
         raise SweepError(f"{key.text}={text}: not a YAML value") from None
-    return key, _check(key, raw)
+    return key, _check(key, raw, joints)
 
 
 def format_value(value: Any) -> str:

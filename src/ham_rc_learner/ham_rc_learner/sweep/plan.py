@@ -31,6 +31,7 @@ from ham_rc_learner.sweep.grid import (
 from ham_rc_learner.twin import ExperimentResult, simulate
 from ham_rc_msgs_py.errors import ConfigError
 from ham_rc_msgs_py.params import merge_sections, read_parameter_file
+from ham_rc_msgs_py.schema import BY_NAME
 
 __all__ = [
     "ROW_FIELDS",
@@ -88,8 +89,10 @@ def plan_sweep(config: Path, grid: Sequence[str], settings: Sequence[str] = ()) 
     if not grid:
         raise SweepError("--grid: at least one KEY=V1,V2,… is needed")
     sections = read_parameter_file(config)
-    fixed = tuple(parse_set_option(s) for s in settings)
-    axes = tuple(parse_grid_option(g) for g in grid)
+    names = merge_sections(sections).get("joint_names", BY_NAME["joint_names"].default)
+    joints = len(names) if isinstance(names, list) and names else None
+    fixed = tuple(parse_set_option(s, joints) for s in settings)
+    axes = tuple(parse_grid_option(g, joints) for g in grid)
     seen: dict[str, str] = {}
     for key in [k for k, _ in fixed] + [a.key for a in axes]:
         if key.name in seen:

@@ -55,6 +55,7 @@ TOPIC_TYPES: dict[str, str] = {
     names.PERIOD_RESULT: "ham_rc_msgs/msg/PeriodResult",
     names.PERIOD_REPORT: "ham_rc_msgs/msg/PeriodReport",
     names.SUPERVISOR_STATE: "ham_rc_msgs/msg/SupervisorState",
+    names.ROBOT_DESCRIPTION: "std_msgs/msg/String",
     "/parameter_events": "rcl_interfaces/msg/ParameterEvent",
 }
 assert set(TOPIC_TYPES) == set(names.PROJECT_TOPICS)
@@ -116,6 +117,7 @@ def topic_qos(topic: str) -> Any:
         names.PERIOD_RESULT: qos.CONTROL,
         names.PERIOD_REPORT: qos.REPORTS,
         names.SUPERVISOR_STATE: qos.LATCHED,
+        names.ROBOT_DESCRIPTION: qos.LATCHED,
         "/parameter_events": qos_profile_parameter_events,
     }.get(topic)
 

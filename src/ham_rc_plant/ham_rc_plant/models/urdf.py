@@ -163,6 +163,7 @@ class UrdfArm:
         q_home: Sequence[float] | None = None,
         damping: float | Sequence[float] | None = None,
     ) -> None:
+        self.robot: Robot | None = robot if isinstance(robot, Robot) else None
         self.model: pin.Model = robot.model if isinstance(robot, Robot) else robot
         self.data: pin.Data = self.model.createData()
         self.gains = pd_gains(self.model, kp, kd, q_home, damping)

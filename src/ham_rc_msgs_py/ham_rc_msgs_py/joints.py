@@ -1,0 +1,131 @@
+"""Per-joint parameters: their lengths follow the n joints of ``joint_names``.
+
+n is ``len(joint_names)`` (any n ≥ 1; the paper's arm has 2). A parameter's ``per_joint``
+(:class:`~ham_rc_msgs_py.schema.Param`) says how long its list must be: ``n``, ``1|n`` (one for
+all joints or one per joint), ``2n`` (a pair per joint) or ``kn`` (a multiple of n); a list whose
+schema default is ``[]`` may stay empty. :func:`check_joint_lists` refuses anything else with a
+one-line :class:`~ham_rc_msgs_py.errors.ConfigError` naming the key, and checks what the plant
+model demands of the joints; :func:`resolve_joint_defaults` fills the defaults that depend on n
+(``home_position`` 0, ``initial_position`` the home pose, ``input_limit`` 500 N m per joint for
+the paper's arm: a URDF arm's comes from its URDF, in ``ham_rc_plant.factory``). Pure Python.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from ham_rc_msgs_py.errors import ConfigError
+from ham_rc_msgs_py.schema import Param
+
+__all__ = [
+    "PAPER_INPUT_LIMIT",
+    "PAPER_JOINTS",
+    "check_joint_lists",
+    "check_joint_names",
+    "joint_list_error",
+    "resolve_joint_defaults",
+]
+
+#: The paper's arm: two joints, and the feed-forward saturation it has always had [N m].
+PAPER_JOINTS = 2
+PAPER_INPUT_LIMIT = 500.0
+#: Plant parameters that only a URDF model uses.
+URDF_ONLY = ("robot", "locked_joints", "friction")
+
+
+def check_joint_names(names: list[str]) -> int:
+    """Return n = ``len(names)``; ConfigError unless the names are n ≥ 1 distinct non-empty
+    strings."""
+    if not names:
+        raise ConfigError("joint_names: needs at least one joint, got []")
+    if any(not name.strip() for name in names):
+        raise ConfigError(f"joint_names: a joint name is empty, got {names!r}")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"joint_names: a joint name is repeated, got {names!r}")
+    return len(names)
+
+
+def joint_list_error(param: Param, length: int, joints: int) -> str | None:
+    """Why a list of ``length`` values does not fit ``param`` on ``joints`` joints (None: it
+    does). An empty list fits a parameter whose default is ``[]``."""
+    rule, n = param.per_joint, joints
+    if not rule or (length == 0 and param.default == []):
+        return None
+    allowed = {
+        "n": length == n,
+        "1|n": length in (1, n),
+        "2n": length == 2 * n,
+        "kn": length > 0 and length % n == 0,
+    }[rule]
+    if allowed:
+        return None
+    return {
+        "n": f"must have {n} elements (one per joint of joint_names)",
+        "1|n": f"must have 1 or {n} elements (one for every joint, or one per joint of "
+        "joint_names)",
+        "2n": f"must have {2 * n} elements (a [lower, upper] pair per joint of joint_names)",
+        "kn": f"must have a multiple of {n} elements (the joints of joint_names)",
+    }[rule]
+
+
+def check_joint_lists(checked: dict[str, Any], params: Iterable[Param]) -> None:
+    """Refuse per-joint lists of the wrong length and joints the plant model cannot have.
+
+    ``checked`` holds validated values (defaults filled); parameters not in it are skipped,
+    so a node checks what it declares. Nothing is checked without ``joint_names``.
+    """
+    if "joint_names" not in checked:
+        return
+    n = check_joint_names(checked["joint_names"])
+    for param in params:
+        if not param.per_joint or param.name not in checked:
+            continue
+        value = checked[param.name]
+        why = joint_list_error(param, len(value), n)
+        if why is not None:
+            raise ConfigError(f"{param.name}: {why}, got {value!r}")
+    pairs = checked.get("position_limits") or []
+    for j in range(len(pairs) // 2):
+        if not pairs[2 * j] < pairs[2 * j + 1]:
+            raise ConfigError(
+                f"position_limits: joint {checked['joint_names'][j]!r} has lower "
+                f"{pairs[2 * j]:g} not below upper {pairs[2 * j + 1]:g}"
+            )
+    if checked.get("model") == "paper_two_link":
+        _check_paper_model(checked, n)
+    elif checked.get("model") == "urdf" and not checked.get("robot"):
+        raise ConfigError(
+            "robot: missing (model urdf needs an example-robot-data name such as ur5 or panda, "
+            "or the path of a .urdf file)"
+        )
+
+
+def _check_paper_model(checked: dict[str, Any], n: int) -> None:
+    if n != PAPER_JOINTS:
+        raise ConfigError(
+            f"joint_names: the paper_two_link model has {PAPER_JOINTS} joints, got {n} (set "
+            "model: urdf and robot: for another arm)"
+        )
+    home = checked.get("home_position") or []
+    if any(v != 0.0 for v in home):
+        raise ConfigError(
+            f"home_position: the paper_two_link model's home is the origin (its PD pulls to "
+            f"q = 0), got {home}"
+        )
+    for key in URDF_ONLY:
+        if checked.get(key):
+            raise ConfigError(f"{key}: used by model urdf only (model is paper_two_link)")
+
+
+def resolve_joint_defaults(checked: dict[str, Any]) -> None:
+    """Fill, in place, the defaults that depend on n (see the module docstring)."""
+    if "joint_names" not in checked:
+        return
+    n = len(checked["joint_names"])
+    if checked.get("home_position") == []:
+        checked["home_position"] = [0.0] * n
+    if checked.get("initial_position") == [] and "home_position" in checked:
+        checked["initial_position"] = list(checked["home_position"])
+    if checked.get("input_limit") == [] and checked.get("model") == "paper_two_link":
+        checked["input_limit"] = [PAPER_INPUT_LIMIT] * n
