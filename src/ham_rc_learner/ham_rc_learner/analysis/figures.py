@@ -242,7 +242,10 @@ def _fig_theta1(result: AnalysisResult):
     joints = 1 if config.n_joints == 2 else config.n_joints
     fig, axes = _new_figure(joints, 4.5 if joints == 1 else 1.5 * joints + 1.0, width=9.0)
     for j, ax in enumerate(axes):
-        _theta_panel(result, ax, j, legend=j == 0)
+        _theta_panel(result, ax, j, legend=joints == 1)
+    if joints > 1:  # one legend for all panels, beside them
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside right center", fontsize=8)
     shown = [p for p in FIG11_PERIODS if p in result.outputs]
     phases = {p.period: p.phase for p in result.periods}
     what = "θ1" if joints == 1 else "every joint"
@@ -287,7 +290,7 @@ def _theta_panel(result: AnalysisResult, ax: Any, j: int, legend: bool) -> None:
         "kx",
         ms=9,
         mew=2,
-        label=f"desired {name} at t$_i$ (F(t) ≠ 0 shaded)",
+        label=f"desired {name if legend else 'pose'} at t$_i$ (F(t) ≠ 0 shaded)",
     )
     ax.set_ylabel(f"{name} [rad]")
     ax.set_xlim(0, config.period_s)
