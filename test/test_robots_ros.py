@@ -1,0 +1,102 @@
+"""A URDF arm through the whole ROS 2 stack: ``ham-rc run config/ur5_tracking.yaml --sim-time
+--record BAG`` equals the offline twin period for period, and its bag carries the UR5's six
+joints (names and positions, read by the independent MCAP reader mcap_ros2) and its URDF on
+``/robot_description``.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from conftest import start_process, stop_process_group
+from ham_rc_learner.core.config import config_from_parameters, load_config
+from ham_rc_learner.twin import simulate
+from ham_rc_msgs_py import names
+from ros_helpers import REPO, VENV_BIN, tail
+
+UR5 = REPO / "config" / "ur5_tracking.yaml"
+#: base, perturbed, trial, base at the line minimum, perturbed, trial (conjugate), base
+PERIODS = 7
+RUN_TIMEOUT_S = 240.0  # ~35 s alone (7 periods of the UR5 in sim time); the CPU is shared
+UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+              "wrist_2_joint", "wrist_3_joint"]
+
+
+@pytest.fixture(scope="module")
+def ur5_recorded(tmp_path_factory):
+    """A 7-period sim-time run of the UR5 config, recorded to ``out/bag``: ``(out, bag)``."""
+    out = tmp_path_factory.mktemp("ur5") / "run"
+    record = out / "bag"
+    cmd = [str(VENV_BIN / "ham-rc"), "run", str(UR5), "--out", str(out), "--sim-time",
+           "--record", str(record), "--quiet",
+           "--ros-arg=-p", f"--ros-arg=supervisor:max_periods:={PERIODS}"]
+    log = out.parent / "run.log"
+    with open(log, "w") as f:
+        proc = start_process(cmd, dict(os.environ), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
+    try:
+        code = proc.wait(timeout=RUN_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        stop_process_group(proc)
+        raise AssertionError(f"the UR5 run timed out:\n{tail(log)}") from None
+    assert code == 0, f"{' '.join(cmd)} exited with {code}:\n{tail(log)}"
+    return out, record
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_ur5_sim_time_run_equals_twin(ur5_recorded) -> None:
+    out, _ = ur5_recorded
+    twin = simulate(config_from_parameters({**load_config(UR5).values, "max_periods": PERIODS}),
+                    keep_signals=False)
+    assert [r.phase.value for r in twin.reports] == [
+        "base", "perturbed", "trial", "base", "perturbed", "trial", "base"]
+    with open(out / "periods.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["period"]) for r in rows] == list(range(1, PERIODS + 1))
+    for row, r in zip(rows, twin.reports, strict=True):
+        where = f"period {r.period}: run {row}, twin {r}"
+        assert row["phase"] == r.phase.value, where
+        assert float(row["cost"]) == r.cost, where  # the same code: bit for bit
+        assert float(row["excess_time_s"]) == r.excess_time_s, where
+        assert float(row["t0_s"]) == r.t0_s, where
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.timeout(400)
+def test_ur5_bag_carries_six_named_joints_and_the_urdf(ur5_recorded) -> None:
+    import mcap.reader
+    import mcap_ros2.decoder
+
+    from ham_rc_plant.models.robots import load_robot
+
+    _, record = ur5_recorded
+    (path,) = Path(record).glob("*.mcap")
+    home = load_config(UR5)["home_position"]
+    states, descriptions = [], []
+    with open(path, "rb") as f:
+        reader = mcap.reader.make_reader(
+            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        for schema, channel, _, decoded in reader.iter_decoded_messages(
+                topics=[names.JOINT_STATES, names.ROBOT_DESCRIPTION]):
+            if channel.topic == names.JOINT_STATES:
+                assert schema.name == "sensor_msgs/msg/JointState"
+                states.append(decoded)
+            else:
+                assert schema.name == "std_msgs/msg/String"
+                descriptions.append(decoded.data)
+    assert len(states) > PERIODS * 4000
+    for msg in states[:: max(1, len(states) // 200)]:
+        assert list(msg.name) == UR5_JOINTS
+        assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 6
+    assert list(states[0].position) == home  # Step 0: at rest at the home pose
+    moved = max(abs(a - b) for m in states for a, b in zip(m.position, home, strict=True))
+    assert 0.3 < moved < 1.0  # the arm moved (A up to 0.6 rad), within reason
+    # the arm's URDF, once, as robot_state_publisher latches it
+    assert descriptions == [load_robot("ur5").urdf()]
