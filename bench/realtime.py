@@ -16,8 +16,10 @@ discovery), lets them run ``--seconds`` from the first sample, and measures:
 PASS/FAIL against zero lost samples, 1000 Hz ± 0.1 % and p99 <= 1.5 ms; the exit status is 0
 either way (1 only if the nodes did not come up). Run with ``make bench``, or
 ``.venv/bin/python bench/realtime.py [--seconds S] [--executor events|single|multi]
-[--no-recorder]``. By default a recorder writes a bag too (issue: recording must cost the plant
-no samples), and the bag is checked for gaps by sample stamp.
+[--no-recorder] [--config FILE] [--json FILE]``. By default a recorder writes a bag too (issue:
+recording must cost the plant no samples), and the bag is checked for gaps by sample stamp.
+``--config`` runs another experiment (``config/ur5_tracking.yaml``: the UR5 from its URDF);
+``--json`` writes the figures for ``bench/robots.py``, which compares the two plants.
 """
 
 from __future__ import annotations
@@ -114,18 +116,18 @@ def machine_gaps(seconds: float = 5.0) -> list[float]:
     return gaps
 
 
-def start_nodes(env: dict[str, str], logs: Path, timing: Path,
-                priority: int = 0, bag: Path | None = None) -> dict[str, subprocess.Popen]:
+def start_nodes(env: dict[str, str], logs: Path, timing: Path, priority: int = 0,
+                bag: Path | None = None, config: Path = CONFIG) -> dict[str, subprocess.Popen]:
     children = {}
     nodes = dict(NODES)
     if bag is not None:  # the recorder first, so that it hears every sample
         nodes = {"recorder": "ham_rc_learner.nodes.recorder", **nodes}
     for name, module in nodes.items():
-        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(CONFIG)]
+        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(config)]
         if name == "plant":
             cmd += ["-p", f"timing_report:={timing}", "-p", f"plant:realtime_priority:={priority}"]
         if name == "recorder":
-            cmd += ["-p", f"bag_path:={bag}", "-p", f"config_path:={CONFIG}"]
+            cmd += ["-p", f"bag_path:={bag}", "-p", f"config_path:={config}"]
         with (logs / f"{name}.log").open("wb") as log:
             children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
                                               stdin=subprocess.DEVNULL, start_new_session=True)
@@ -181,6 +183,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="run without the recorder (default: record a bag as well)")
     parser.add_argument("--executor", choices=("events", "single", "multi"), default="events",
                         help="HAM_RC_EXECUTOR of the nodes (default events)")
+    parser.add_argument("--config", type=Path, default=CONFIG,
+                        help="experiment config (default config/tracking.yaml)")
+    parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
     (domain,) = reserve_domains()  # a domain no concurrent run holds
     for var in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
@@ -191,8 +196,8 @@ def main(argv: list[str] | None = None) -> int:
     now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     print(f"real-time benchmark  {now}  cores {os.cpu_count()}  python {platform.python_version()}"
           f"  executor {args.executor}  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}")
-    print(f"config {CONFIG.name}, {args.seconds:g} s from the first sample; the probe subscriber "
-          f"(events executor, in this process) adds a fourth 1 kHz consumer's load")
+    print(f"config {args.config.name}, {args.seconds:g} s from the first sample; the probe "
+          f"subscriber (events executor, in this process) adds a fourth 1 kHz consumer's load")
 
     gaps = machine_gaps()
     print(f"machine baseline: a plain busy loop saw {len(gaps)} stalls > 1 ms in 5 s "
@@ -206,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     cpu: dict[str, tuple[float, float]] = {}
     try:
         bag = None if args.no_recorder else work / "bag"
-        children = start_nodes(env, work, timing, args.priority, bag)
+        children = start_nodes(env, work, timing, args.priority, bag, args.config)
         started = time.monotonic()
         while not probe.first.wait(0.2):
             if (dead := first_dead(children)) or time.monotonic() - started > 60.0:
@@ -288,6 +293,14 @@ def main(argv: list[str] | None = None) -> int:
     lost_ok = loss["lost"] == 0 and not incomplete and loss["received"] > 0 and bag_ok
     print(f"\nzero lost {VERDICT[lost_ok]}  rate {VERDICT[rate_ok]}  p99 {VERDICT[p99_ok]}  "
           f"=> {VERDICT[lost_ok and rate_ok and p99_ok]}   (logs in {work})")
+    if args.json is not None:
+        args.json.write_text(json.dumps({
+            "config": str(args.config), "date": now, "load_end": os.getloadavg()[0],
+            "machine_stalls_per_s": len(gaps) / 5,
+            "machine_longest_stall_ms": max(gaps, default=0.0),
+            "timing": stats, "lost": loss["lost"], "incomplete": len(incomplete),
+            "bag_ok": bag_ok, "cpu": {n: list(v) for n, v in cpu.items()}, "wall_s": wall,
+        }, indent=2) + "\n")
     return 0
 
 

@@ -1,7 +1,9 @@
 """Tuning the paper's scheme on URDF arms: UR5 tracking (§4.1) and Panda optimal (§4.2).
 
-A research script, not a test: it finds the numbers for ``config/ur5_tracking.yaml`` and
-``config/panda_optimal.yaml`` (docs/robots.md) before the n-joint stack can run them. It drives
+A research script, not a test: it found the numbers for ``config/ur5_tracking.yaml`` and
+``config/panda_optimal.yaml`` (docs/robots.md) before the n-joint stack could run them (issue
+11, part A); the configs now run through ``ham-rc simulate`` and ``ham-rc run`` themselves, and
+``bench/robots.py`` compares their learning with the paper's law and Arimoto's. It drives
 ``ham_rc_plant.simulator.SampledPlant`` over ``UrdfArm`` with the costs and the reversal of
 ``ham_rc_learner.core.laws``, and runs the procedure of §3.1 itself, as the supervisor does:
 
