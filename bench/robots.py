@@ -17,7 +17,9 @@ that the ratios do not depend on the load of the shared machine as much as the a
    measured step, conjugate directions), the paper's law (27) with the numbers of docs/robots.md
    (ε = 10, K = 0.5 K_P² per joint), and an Arimoto-type PD ILC in the same harness
    (``simulate_arimoto``: the same plant, reference, cost (26), rest rule and Δt bookkeeping)
-   with per-joint gains Γ_p = c_p K_P, Γ_d = c_d K_P, the best (c_p, c_d) of a grid; figures:
+   with per-joint gains Γ_p = c_p K_P, Γ_d = c_d K_P: the fastest (c_p, c_d) of a grid (periods
+   to 100×, then 1000×, then final cost, as bench/learning_quality.py ranks) and, if another,
+   the one with the lowest final cost; figures:
    periods to 100×/1000×, final cost, Δt∞ (largest Δt of the last 10 periods), freeze, peak
    |ū| / effort limit. On the Panda (optimal (28), 100 periods) the config's method and the
    paper's law: final cost, via-pose error at L/2, max |y − R y| of the final period, peak |ū|.
@@ -242,6 +244,9 @@ def learning() -> None:
             )
     (_, c_p, c_d, best, wall) = min(grid, key=lambda g: g[0])
     runs.append((f"Arimoto PD (c_p {c_p:g}, c_d {c_d:g}), freeze", best, wall))
+    (_, c_p2, c_d2, lowest, wall2) = min(grid, key=lambda g: g[0][2])
+    if (c_p2, c_d2) != (c_p, c_d):
+        runs.append((f"Arimoto PD (c_p {c_p2:g}, c_d {c_d2:g}), lowest final", lowest, wall2))
     started = time.perf_counter()
     free = simulate_arimoto(config, ArimotoGains(c_p * kp, c_d * kp, lead=1), freeze=False)
     runs.append(

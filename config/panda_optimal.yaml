@@ -34,7 +34,7 @@ supervisor:
     # Learning beyond the paper (docs/learning.md; why here: docs/robots.md): a lower cost,
     # max |y − R y| and via-pose error than the paper's law in the same 100 periods.
     perturbation: bounded      # ε per update so that max|ε R ∂Γ/∂y_j| ≤ amplitude_j
-    perturbation_amplitude: [5.0, 5.0, 5.0, 5.0, 0.7, 0.7, 0.7]   # N m: ~11 % of the budget
+    perturbation_amplitude: [5.0, 5.0, 5.0, 5.0, 0.5, 0.5, 0.5]   # N m: ~10 % of the budget
     step_size: measured        # base → perturbed → trial → base at the measured line minimum
     direction: conjugate       # PR+ directions: (28) is badly conditioned
     gain: 2.4                  # first trial step K = 1.5 K_P²/k_d on the big joints (the

@@ -380,6 +380,9 @@ def test_panda_optimal_acceptance(panda_run) -> None:
     assert panda_run.fault is None and len(panda_run.reports) == 100
     bases = [r for r in panda_run.reports if r.phase is Phase.BASE]
     assert bases[-1].cost < bases[0].cost / 100  # the base cost falls
+    limit = np.asarray(panda_run.config["input_limit"])  # 50 % of the URDF's effort limits
+    for u in panda_run.inputs.values():
+        assert np.all(np.abs(u) <= limit)  # never clipped
     final = panda_run.reports[-1]
     y = panda_run.outputs[final.period]
     assert y.shape == (4000, 7)
