@@ -25,7 +25,7 @@ from ham_rc_learner.core.memory import LearnerError, ReversalLearner
 from ham_rc_learner.core.plans import Action, PeriodPlan, Phase
 from ham_rc_learner.core.references import raised_cosine_reference, sample_times
 from ham_rc_msgs_py.errors import MessageError
-from ham_rc_msgs_py.joint_states import JointStateReader
+from ham_rc_msgs_py.checks import joint_positions
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 UR5 = CONFIG_DIR / "ur5_tracking.yaml"
@@ -303,34 +303,33 @@ def test_arimoto_runs_one_law_per_joint() -> None:
         arimoto_update(u, y, ref, 100.0, ArimotoGains([1.0, 2.0], 0.0))
 
 
-# -- JointState by name -----------------------------------------------------------------------
+# -- JointState by name (the learner's check, ham_rc_msgs_py.checks) --------------------------
 def js(names, position):
     return SimpleNamespace(name=list(names), position=list(position))
 
 
 def test_joint_states_are_read_by_name_in_the_config_order() -> None:
-    reader = JointStateReader(["a", "b", "c"])
-    assert reader.positions(js("abc", [1.0, 2.0, 3.0])) == (1.0, 2.0, 3.0)
-    assert reader.positions(js("cab", [3.0, 1.0, 2.0])) == (1.0, 2.0, 3.0)
-    assert reader.positions(js("xcab", [9.0, 3.0, 1.0, 2.0])) == (1.0, 2.0, 3.0)  # extra joint
+    joints = ["a", "b", "c"]
+    assert joint_positions(js("abc", [1.0, 2.0, 3.0]), joints) == (1.0, 2.0, 3.0)
+    assert joint_positions(js("cab", [3.0, 1.0, 2.0]), joints) == (1.0, 2.0, 3.0)
+    assert joint_positions(js("xcab", [9.0, 3.0, 1.0, 2.0]), joints) == (1.0, 2.0, 3.0)
+    six = [f"j{i}" for i in range(6)]
+    assert joint_positions(js(six[::-1], range(6)), six) == (5.0, 4.0, 3.0, 2.0, 1.0, 0.0)
 
 
 @pytest.mark.parametrize(
     ("names", "position", "message"),
     [
-        ("ab", [1.0, 2.0], r"lacks joint \['c'\]"),
-        ("", [], "names no joints"),
-        ("abca", [1.0, 2.0, 3.0, 4.0], "repeats a joint name"),
-        ("abc", [1.0, 2.0], "2 positions for 3 joint names"),
+        ("ab", [1.0, 2.0], "lacks joint"),
+        ("", [], "lacks joint"),
+        ("abca", [1.0, 2.0, 3.0, 4.0], "names a joint twice"),
+        ("abc", [1.0, 2.0], "3 names but 2 positions"),
         ("abc", [1.0, float("nan"), 3.0], "non-finite position"),
     ],
 )
 def test_malformed_joint_states_are_refused(names, position, message) -> None:
-    reader = JointStateReader(["a", "b", "c"])
     with pytest.raises(MessageError, match=message):
-        reader.positions(js(names, position))
-    with pytest.raises(MessageError, match="malformed joint state"):
-        reader.positions(SimpleNamespace(name=["a"]))
+        joint_positions(js(names, position), ["a", "b", "c"])
 
 
 # -- the twin on the robots: the acceptance of issue 11 ----------------------------------------

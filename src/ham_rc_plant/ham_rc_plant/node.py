@@ -86,9 +86,7 @@ class PlantNode(LifecycleNode):
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
         self.pub_events = self.create_publisher(PlantEvent, names.PLANT_EVENTS, qos.CONTROL)
         # The arm's URDF, latched as robot_state_publisher does: Foxglove/RViz draw it.
-        self.pub_description = self.create_publisher(
-            String, names.ROBOT_DESCRIPTION, qos.LATCHED
-        )
+        self.pub_description = self.create_publisher(String, names.ROBOT_DESCRIPTION, qos.LATCHED)
         self.pub_description.publish(String(data=robot_description(v)))
         self.pub_clock = (
             self.create_publisher(Clock, names.CLOCK, qos.CLOCK) if self.sim_time else None
