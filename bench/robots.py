@@ -25,7 +25,7 @@ that the ratios do not depend on the load of the shared machine as much as the a
    paper's law: final cost, via-pose error at L/2, max |y − R y| of the final period, peak |ū|.
 
 Run: ``.venv/bin/python bench/robots.py [--parts realtime,simtime,learning] [--seconds S]
-[--periods N]``; about 8 minutes for all parts on 2 cores. The exit status is 0.
+[--periods N]``; about 10 minutes for all parts on 2 cores. The exit status is 0.
 """
 
 from __future__ import annotations
