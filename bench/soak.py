@@ -2,7 +2,7 @@
 
 Plant, learner and supervisor run ``config/tracking.yaml`` in sim time (each its own process,
 in a DDS domain reserved by file lock, localhost discovery) for ``--periods`` periods (default
-700, about 60 min of simulated time). Every 10 periods one fault is injected, in turn:
+800, about 62 min of simulated time). Every 10 periods one fault is injected, in turn:
 
 1. the learner is SIGKILLed and restarted from its checkpoint;
 2. the supervisor is SIGKILLed and restarted from its state file;
@@ -99,7 +99,7 @@ class Stack:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--periods", type=int, default=700)
+    parser.add_argument("--periods", type=int, default=800)
     args = parser.parse_args(argv)
     (domain,) = reserve_domains()
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
@@ -180,8 +180,12 @@ def main(argv: list[str] | None = None) -> int:
     incomplete = sorted(p for p, r in reports.items() if r["cost"] is None)
     killed_at = {p for p, k in injected if "SIGKILL" in k}
     explained = {p for p in incomplete if any(0 <= p - k <= 2 for k in killed_at)}
-    dropped_at = {p for p, k in injected if k == "dropped samples"}
-    by_drop = {p for p in incomplete if any(abs(p - k) <= 3 for k in dropped_at)}
+    # A drop explains the periods whose samples it hit (start sample = t0 · rate, N samples).
+    n, rate = 4000, 1000.0
+    hit = [(first, first + count) for first, count in zip(drops[::2], drops[1::2], strict=True)]
+    by_drop = {p for p in incomplete
+               if any(a < round(reports[p]["t0_s"] * rate) + n and round(reports[p]["t0_s"] * rate) < b
+                      for a, b in hit)}
     unexplained = [p for p in incomplete if p not in explained | by_drop]
     sim_total = reports[completed]["t0_s"] + 4.0 if completed else 0.0
     print(f"periods completed {completed}/{args.periods} in {wall_s / 60:.1f} min wall, "
