@@ -23,10 +23,11 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from ham_rc_msgs_py.errors import ConfigError, HamRcError
+from ham_rc_msgs_py.errors import ConfigError, HamRcError, MessageError
 
 __all__ = [
     "FASTDDS_PROFILE",
+    "decoded_record",
     "guarded",
     "log_limited",
     "make_executor",
@@ -66,6 +67,17 @@ def log_limited(node: Node, level: str, text: str, every_s: float = 1.0) -> None
         _LAST_LOGGED.clear()
     _LAST_LOGGED[(name, text)] = now
     getattr(node.get_logger(), level)(text)
+
+
+def decoded_record(node: Node, msg: Any, what: str) -> tuple[str, dict[str, Any]] | None:
+    """``(kind, fields)`` of a record message, or None after a limited warning if malformed."""
+    from ham_rc_msgs_py.conversions import record_from_msg  # (rclpy message types)
+
+    try:
+        return record_from_msg(msg)
+    except MessageError as exc:
+        log_limited(node, "warning", f"{what} ignored: {exc}")
+        return None
 
 
 def guarded(node: Node, callback: Callable[[Any], None], what: str) -> Callable[[Any], None]:

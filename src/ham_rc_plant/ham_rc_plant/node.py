@@ -133,20 +133,22 @@ class PlantNode(LifecycleNode):
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        with self._lock:
-            self.player.activate()
-            self._lock.notify_all()
-        self.lifecycle_state = "active"
-        self.get_logger().info("active: playing feed-forward")
+        self._switch(True, "active: playing feed-forward")
         return super().on_activate(state)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        with self._lock:
-            self.player.deactivate()
-            self._lock.notify_all()
-        self.lifecycle_state = "inactive"
-        self.get_logger().info("inactive: the current period plays to its end, then ū = 0")
+        self._switch(False, "inactive: the current period plays to its end, then ū = 0")
         return super().on_deactivate(state)
+
+    def _switch(self, active: bool, text: str) -> None:
+        with self._lock:
+            if active:
+                self.player.activate()
+            else:
+                self.player.deactivate()
+            self._lock.notify_all()
+        self.lifecycle_state = "active" if active else "inactive"
+        self.get_logger().info(text)
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self.lifecycle_state = "unconfigured"

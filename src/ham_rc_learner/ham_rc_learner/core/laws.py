@@ -110,16 +110,18 @@ class OptimalCost(ReversalCost):
     def input_weight(self) -> float:  # type: ignore[override]
         return self.k_u
 
-    def value(self, y: np.ndarray, u: np.ndarray) -> float:
-        y = np.asarray(y)
-        e = y - self.reference
+    def _form(self, e: np.ndarray, y: np.ndarray, u: np.ndarray) -> float:
+        """½ k_d ⟨F e, e⟩ + ½ k_t ‖y − R y‖² + ½ k_u ‖u‖²: (28) is this form of its signals."""
         s = y - reverse(y)
-        u = np.asarray(u)
         return 0.5 * (
             self.k_d * inner(self.window[:, None] * e, e, self.rate_hz)
             + self.k_t * inner(s, s, self.rate_hz)
             + self.k_u * inner(u, u, self.rate_hz)
         )
+
+    def value(self, y: np.ndarray, u: np.ndarray) -> float:
+        y = np.asarray(y)
+        return self._form(y - self.reference, y, np.asarray(u))
 
     def output_gradient(self, y: np.ndarray) -> np.ndarray:
         y = np.asarray(y)
@@ -129,13 +131,7 @@ class OptimalCost(ReversalCost):
 
     def curvature(self, dy: np.ndarray, du: np.ndarray) -> float:
         dy = np.asarray(dy)
-        s = dy - reverse(dy)
-        du = np.asarray(du)
-        return 0.5 * (
-            self.k_d * inner(self.window[:, None] * dy, dy, self.rate_hz)
-            + self.k_t * inner(s, s, self.rate_hz)
-            + self.k_u * inner(du, du, self.rate_hz)
-        )
+        return self._form(dy, dy, np.asarray(du))  # the same form: (28) is quadratic
 
 
 def bounded_epsilon(gradient: np.ndarray, amplitude: Sequence[float], fallback: float) -> float:

@@ -62,21 +62,30 @@ def recorder_ready(progress: Progress) -> bool:
     return any(i.node_name == "recorder" for i in infos)
 
 
+def _obstacle(
+    child: Child, interrupted: list[int], log_path: Path, deadline: float, late: str
+) -> RunError | None:
+    """What stops a wait for ``child``: an interruption, its death, or the deadline (``late``
+    is the text of the timeout)."""
+    if interrupted:
+        return RunInterrupted("interrupted")
+    if child.process.poll() is not None:
+        return RunError(child_failure(child, log_path))
+    if time.monotonic() > deadline:
+        return RunError(f"{late} (log: {log_path})")
+    return None
+
+
 def wait_for_recorder(
     child: Child, progress: Progress, interrupted: list[int], log_path: Path
 ) -> RunError | None:
     """Wait until the recorder is up; return why not (the failure) or None."""
     deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
+    late = f"recorder did not subscribe within {RECORDER_READY_TIMEOUT_S:g} s"
     while not recorder_ready(progress):
-        if interrupted:
-            return RunInterrupted("interrupted")
-        if child.process.poll() is not None:
-            return RunError(child_failure(child, log_path))
-        if time.monotonic() > deadline:
-            return RunError(
-                f"recorder did not subscribe within {RECORDER_READY_TIMEOUT_S:g} s "
-                f"(log: {log_path})"
-            )
+        stop = _obstacle(child, interrupted, log_path, deadline, late)
+        if stop is not None:
+            return stop
         time.sleep(0.05)
     return None
 
@@ -126,14 +135,10 @@ def activate_plant(
         for label in ("configure", "activate"):
             future = None
             while future is None or not future.done():
-                if interrupted:
-                    return RunInterrupted("interrupted")
-                if plant.process.poll() is not None:
-                    return RunError(child_failure(plant, log_path))
-                if time.monotonic() > deadline:
-                    return RunError(
-                        f"the plant did not {label} within {timeout_s:g} s (log: {log_path})"
-                    )
+                late = f"the plant did not {label} within {timeout_s:g} s"
+                stop = _obstacle(plant, interrupted, log_path, deadline, late)
+                if stop is not None:
+                    return stop
                 if future is None and client.service_is_ready():
                     future = client.call_async(
                         ChangeState.Request(transition=Transition(label=label))

@@ -28,7 +28,7 @@ from ham_rc_learner.core.checkpoint import (
 )
 from ham_rc_learner.core.config import ExperimentConfig
 from ham_rc_learner.core.memory import LearnerError
-from ham_rc_learner.core.procedure import Action, PeriodPlan, Phase
+from ham_rc_learner.core.procedure import PeriodPlan
 from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 from ham_rc_msgs.msg import PeriodPlan as PeriodPlanMsg
 from ham_rc_msgs.msg import PeriodResult, PlantEvent
@@ -44,28 +44,11 @@ from ham_rc_msgs_py.conversions import (
 from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import guarded, log_limited, run_node
+from ham_rc_msgs_py.runtime import decoded_record, guarded, log_limited, run_node
 
-__all__ = ["LearnerNode", "main", "plan_from_fields"]
+__all__ = ["LearnerNode", "main"]
 
 ACK_EVERY = 50
-
-
-def plan_from_fields(f: dict[str, Any]) -> PeriodPlan:
-    """Return the PeriodPlan of a decoded ``plan`` record."""
-    return PeriodPlan(
-        period=f["period"],
-        phase=Phase(f["phase"]),
-        action=Action(f["action"]),
-        base=f["base"],
-        perturbed=f["perturbed"],
-        gain=f["gain"],
-        epsilon=f["epsilon"],
-        error_bound=f["error_bound"],
-        trial=f["trial"],
-        amplitude=tuple(f["amplitude"]),
-        conjugate=f["conjugate"],
-    )
 
 
 class LearnerNode(Node):
@@ -144,11 +127,10 @@ class LearnerNode(Node):
             self.pub_ack.publish(UInt64(data=max(self._acked, 0)))
 
     def _on_event(self, msg: PlantEvent) -> None:
-        try:
-            kind, f = record_from_msg(msg)
-        except MessageError as exc:
-            self.get_logger().warning(f"plant event ignored: {exc}")
+        record = decoded_record(self, msg, "plant event")
+        if record is None:
             return
+        kind, f = record
         if kind == "input_clipped":  # learn from the input actually applied (saturation)
             self.learner.input_applied(f["period"], f["limit"])
             self._save()
@@ -208,7 +190,7 @@ class LearnerNode(Node):
     def _on_plan(self, msg: PeriodPlanMsg) -> None:
         try:
             _, f = record_from_msg(msg)
-            plan = plan_from_fields(f)
+            plan = PeriodPlan.from_dict(f)
         except (MessageError, ValueError) as exc:
             self.get_logger().warning(f"plan ignored: {exc}")
             return

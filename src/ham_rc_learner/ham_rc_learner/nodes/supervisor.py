@@ -44,7 +44,7 @@ from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_
 from ham_rc_msgs_py.errors import HamRcError
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, validate_value
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
-from ham_rc_msgs_py.runtime import guarded, log_limited, run_node
+from ham_rc_msgs_py.runtime import decoded_record, guarded, log_limited, run_node
 
 __all__ = ["SETTINGS_PARAMETERS", "SupervisorNode", "main"]
 
@@ -220,11 +220,10 @@ class SupervisorNode(Node):
             self._send(plan)
 
     def _on_event(self, msg: PlantEvent) -> None:
-        try:
-            kind, f = record_from_msg(msg)
-        except MessageError as exc:
-            self.get_logger().warning(f"plant event ignored: {exc}")
+        record = decoded_record(self, msg, "plant event")
+        if record is None:
             return
+        kind, f = record
         problem = self._events.problem(kind, f)
         if problem is not None:
             log_limited(self, "warning", f"plant event ignored: {problem}")

@@ -89,12 +89,7 @@ def pd_gains(
 
 # -- the dynamics as functions on (model, data) ------------------------------------------------
 def applied_torque(
-    model: pin.Model,
-    data: pin.Data,
-    gains: PDGains,
-    q: np.ndarray,
-    v: np.ndarray,
-    ubar: np.ndarray,
+    model: pin.Model, data: pin.Data, gains: PDGains, q: np.ndarray, v: np.ndarray, ubar: np.ndarray
 ) -> np.ndarray:
     """Return ``u = ū − K_P (q − q_home) − K_D q̇ + g(q)``, the torque the motors apply."""
     g = pin.computeGeneralizedGravity(model, data, q)
@@ -102,12 +97,7 @@ def applied_torque(
 
 
 def closed_loop_acceleration(
-    model: pin.Model,
-    data: pin.Data,
-    gains: PDGains,
-    q: np.ndarray,
-    v: np.ndarray,
-    ubar: np.ndarray,
+    model: pin.Model, data: pin.Data, gains: PDGains, q: np.ndarray, v: np.ndarray, ubar: np.ndarray
 ) -> np.ndarray:
     """Return ``q̈ = ABA(q, q̇, u − D q̇)``: the arm under the PD, with its joint friction."""
     tau = applied_torque(model, data, gains, q, v, ubar) - gains.damping * v
@@ -115,12 +105,7 @@ def closed_loop_acceleration(
 
 
 def feedforward(
-    model: pin.Model,
-    data: pin.Data,
-    gains: PDGains,
-    q: np.ndarray,
-    v: np.ndarray,
-    a: np.ndarray,
+    model: pin.Model, data: pin.Data, gains: PDGains, q: np.ndarray, v: np.ndarray, a: np.ndarray
 ) -> np.ndarray:
     """Return the ū under which the closed loop has acceleration ``a`` at ``(q, q̇)``.
 
