@@ -28,18 +28,23 @@ import subprocess
 import sys
 import tempfile
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
+from ros_domain import reserve_domains
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "tracking.yaml"
 VENV_BIN = Path(sys.executable).parent
 PERIOD_SAMPLES = 5141  # one period and its rest once frozen (4 s + Δt∞ 1.141 s), for drops
-FAULTS = ("learner SIGKILL", "supervisor SIGKILL", "bad parameters", "malformed ū",
-          "dropped samples")
+FAULTS = (
+    "learner SIGKILL",
+    "supervisor SIGKILL",
+    "bad parameters",
+    "malformed ū",
+    "dropped samples",
+)
 
 
 def rss_mib(pid: int) -> float | None:
@@ -64,20 +69,34 @@ class Stack:
         self.drops = drops
 
     def start(self, name: str) -> None:
-        cmd = [str(VENV_BIN / name), "--ros-args", "--params-file", str(CONFIG),
-               "-p", "use_sim_time:=true"]
+        cmd = [
+            str(VENV_BIN / name),
+            "--ros-args",
+            "--params-file",
+            str(CONFIG),
+            "-p",
+            "use_sim_time:=true",
+        ]
         extra = {
             "plant": [f"plant:drop_samples:={self.drops}"],
             "learner": [f"learner:checkpoint_path:={self.ckpt / 'learner.json'}"],
-            "supervisor": [f"supervisor:state_path:={self.ckpt / 'supervisor.json'}",
-                           f"supervisor:max_periods:={self.periods}"],
+            "supervisor": [
+                f"supervisor:state_path:={self.ckpt / 'supervisor.json'}",
+                f"supervisor:max_periods:={self.periods}",
+            ],
         }[name]
         for item in extra:
             cmd += ["-p", item]
         self.starts[name] = self.starts.get(name, 0) + 1
         log = (self.out / f"{name}.{self.starts[name]}.log").open("w")
-        self.procs[name] = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                            stdin=subprocess.DEVNULL, start_new_session=True)
+        self.procs[name] = subprocess.Popen(
+            cmd,
+            env=self.env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
     def kill(self, name: str) -> None:
         os.killpg(self.procs[name].pid, signal.SIGKILL)
@@ -109,9 +128,12 @@ def main(argv: list[str] | None = None) -> int:
     from ham_rc_msgs.msg import Feedforward
     from ham_rc_msgs_py import names, qos
 
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    print(f"soak  {now}  cores {os.cpu_count()}  ROS_DOMAIN_ID {domain}  "
-          f"load {os.getloadavg()[0]:.2f}  periods {args.periods}", flush=True)
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+    print(
+        f"soak  {now}  cores {os.cpu_count()}  ROS_DOMAIN_ID {domain}  "
+        f"load {os.getloadavg()[0]:.2f}  periods {args.periods}",
+        flush=True,
+    )
     out = Path(tempfile.mkdtemp(prefix="ham_rc_soak_"))
     # Dropped samples: 5 consecutive ones at the turn of this fault, every 50 periods
     # (approximately: where they land is decided by the actual rests; some fall in a period,
@@ -120,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     for k in range(50, args.periods, 50):
         drops += [k * PERIOD_SAMPLES + 1500, 5]
     stack = Stack(out, dict(os.environ, PYTHONUNBUFFERED="1"), args.periods, drops)
-    rss: dict[str, list[tuple[float, float]]] = {"plant": [], "learner": [], "supervisor": []}
+    rss: dict[str, list[tuple[float, float, int]]] = {"plant": [], "learner": [], "supervisor": []}
     injected: list[tuple[int, str]] = []
     started = time.monotonic()
     with StackListener() as ros:
@@ -146,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                 for name, proc in stack.procs.items():
                     value = rss_mib(proc.pid)
                     if value is not None:
-                        rss[name].append((sim_s, value))
+                        rss[name].append((sim_s, value, proc.pid))
             if done >= next_fault:
                 kind = FAULTS[turn % len(FAULTS)]  # "dropped samples": planned at start
                 if kind == "learner SIGKILL":
@@ -162,9 +184,15 @@ def main(argv: list[str] | None = None) -> int:
                         (result,) = ros.set_parameters("supervisor", gain=value)
                         assert not result.successful, "a bad gain was accepted"
                 elif kind == "malformed ū":
-                    bad = Feedforward(period=done + 3, phase=0, error_bound=0.02,
-                                      joint_names=["joint1", "joint2"], n_samples=4000,
-                                      rate_hz=1000.0, effort=[math.nan] * 8000)
+                    bad = Feedforward(
+                        period=done + 3,
+                        phase=0,
+                        error_bound=0.02,
+                        joint_names=["joint1", "joint2"],
+                        n_samples=4000,
+                        rate_hz=1000.0,
+                        effort=[math.nan] * 8000,
+                    )
                     ff_pub.publish(bad)
                     bad.effort = [0.0] * 7999
                     ff_pub.publish(bad)
@@ -183,29 +211,58 @@ def main(argv: list[str] | None = None) -> int:
     # A drop explains the periods whose samples it hit (start sample = t0 · rate, N samples).
     n, rate = 4000, 1000.0
     hit = [(first, first + count) for first, count in zip(drops[::2], drops[1::2], strict=True)]
-    by_drop = {p for p in incomplete
-               if any(a < round(reports[p]["t0_s"] * rate) + n and round(reports[p]["t0_s"] * rate) < b
-                      for a, b in hit)}
+    by_drop = {
+        p
+        for p in incomplete
+        if any(
+            a < round(reports[p]["t0_s"] * rate) + n and round(reports[p]["t0_s"] * rate) < b
+            for a, b in hit
+        )
+    }
     unexplained = [p for p in incomplete if p not in explained | by_drop]
     sim_total = reports[completed]["t0_s"] + 4.0 if completed else 0.0
-    print(f"periods completed {completed}/{args.periods} in {wall_s / 60:.1f} min wall, "
-          f"{sim_total / 60:.1f} min simulated (x{sim_total / wall_s:.1f} real time)")
-    print(f"faults injected {len(injected)}: " + ", ".join(
-        f"{k} {sum(1 for _, x in injected if x == k)}" for k in FAULTS[:4]) +
-        f"; dropped-sample pairs {len(drops) // 2}")
-    print(f"incomplete periods {len(incomplete)}: after a kill {len(explained)}, at an injected "
-          f"drop {len(by_drop - explained)}, unexplained (samples lost) {unexplained}")
+    print(
+        f"periods completed {completed}/{args.periods} in {wall_s / 60:.1f} min wall, "
+        f"{sim_total / 60:.1f} min simulated (x{sim_total / wall_s:.1f} real time)"
+    )
+    print(
+        f"faults injected {len(injected)}: "
+        + ", ".join(f"{k} {sum(1 for _, x in injected if x == k)}" for k in FAULTS[:4])
+        + f"; dropped-sample pairs {len(drops) // 2}"
+    )
+    print(
+        f"incomplete periods {len(incomplete)}: after a kill {len(explained)}, at an injected "
+        f"drop {len(by_drop - explained)}, unexplained (samples lost) {unexplained}"
+    )
     print(f"processes that died unasked: {stack.dead() if completed < args.periods else 'none'}")
     window = 600.0
+    growth: list[float] = []
     for name, series in rss.items():
-        first = [v for t, v in series if t <= window]
-        last = [v for t, v in series if t >= sim_total - window]
+        first = [v for t, v, _ in series if t <= window]
+        last = [v for t, v, _ in series if t >= sim_total - window]
         if first and last:
             a, b = sum(first) / len(first), sum(last) / len(last)
-            print(f"RSS {name:<10} first 10 min {a:7.1f} MiB, last 10 min {b:7.1f} MiB "
-                  f"({(b - a) / a * 100:+.1f} %)")
+            growth.append((b - a) / a)
+            print(
+                f"RSS {name:<10} first 10 min {a:7.1f} MiB, last 10 min {b:7.1f} MiB "
+                f"({(b - a) / a * 100:+.1f} %)"
+            )
+        # Each incarnation on its own: growth within one process is what a leak looks like.
+        lives: dict[int, list[tuple[float, float]]] = {}
+        for t, v, pid in series:
+            lives.setdefault(pid, []).append((t, v))
+        for pid, life in lives.items():
+            if len(life) >= 2:
+                (t0, v0), (t1, v1) = life[1], life[-1]  # life[0]: still importing
+                print(
+                    f"    pid {pid}: sim {t0 / 60:5.1f}-{t1 / 60:5.1f} min, "
+                    f"{v0:6.1f} -> {v1:6.1f} MiB"
+                )
+    ok = completed == args.periods and not unexplained and len(growth) == len(rss)
+    flat = ok and max(growth) <= 0.10
+    print(f"lossless, every fault survived, RSS flat within 10 %: {'PASS' if flat else 'FAIL'}")
     print(f"logs in {out}")
-    return 0
+    return 0 if flat else 1
 
 
 if __name__ == "__main__":
