@@ -9,8 +9,11 @@ field its kind does not use, a rest that ends before its period, an ack of a fut
 A *well-formed* foreign message is another threat (a second publisher), which the nodes detect
 in other ways; it is deliberately not generated here.
 
-Usage: ``python fuzz_publisher.py SECONDS SEED N RATE_HZ JOINT [JOINT ...]``; it prints how many
-messages it published per topic, as JSON, on exit.
+Usage: ``python fuzz_publisher.py SECONDS SEED N RATE_HZ JOINT [JOINT ...]``. It creates its
+publishers, waits 2 s for discovery and prints ``ready``; it then waits for a line on stdin
+(EOF: it exits without publishing), prints ``fuzzing`` and publishes for SECONDS, and on exit
+prints how many messages it published per topic, as JSON. The test thus decides when the fuzz
+starts (after the plant's first event: see test_fuzz.py), however slowly this process started.
 """
 
 from __future__ import annotations
@@ -210,6 +213,12 @@ def main(argv: list[str]) -> int:
     publishers = {t: node.create_publisher(cls, t, profile) for t, (cls, profile, _) in
                   topics.items()}
     time.sleep(2.0)  # discovery
+    print("ready", flush=True)
+    if not sys.stdin.readline():  # the test went away before it said go
+        node.destroy_node()
+        rclpy.shutdown()
+        return 0
+    print("fuzzing", flush=True)
     sent = dict.fromkeys(topics, 0)
     ends = time.monotonic() + seconds
     strategy = st.one_of(*(st.tuples(st.just(t), s) for t, (_, _, s) in topics.items()))

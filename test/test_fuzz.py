@@ -54,20 +54,29 @@ JOINTS = list(BASE["joint_names"])
 def test_malformed_messages_on_every_topic_change_nothing(launch, spawn, tmp_path) -> None:
     twin = twin_reports(PERIODS)
     bag_path = tmp_path / "bag"
+    log = tmp_path / "fuzzer.log"
     with FaultListener(procs=launch.procs) as ros:
+        # The fuzzer starts first (it is slow to import) and publishes only when told to: after
+        # the plant's first event has set the epoch (a foreign first event could set a wrong
+        # one, see docs/faults.md), and while the run still has periods to go.
+        with log.open("w") as out:
+            fuzzer = spawn([sys.executable, str(Path(__file__).with_name("fuzz_publisher.py")),
+                            str(FUZZ_S), "20261216", str(N), str(BASE.rate_hz), *JOINTS],
+                           stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
+                           text=True)
         # The recorder is a flow-controlled consumer too: the bag holds every message.
         recorder = launch("recorder", bag_path=bag_path, config_path=CONFIG)
         ros.wait(lambda: "recording" in launch.procs[0][2].read_text(), STARTUP_S,
                  "the recorder")
+        ros.wait(lambda: "ready" in log.read_text(), STARTUP_S, "the fuzzer")
         launch("plant", sim_time_consumers="[learner,recorder]")
         launch("learner")
         launch("supervisor", max_periods=PERIODS)
         ros.wait_report(1, STARTUP_S + 20.0)
-        log = tmp_path / "fuzzer.log"
-        with log.open("w") as out:
-            fuzzer = spawn([sys.executable, str(Path(__file__).with_name("fuzz_publisher.py")),
-                            str(FUZZ_S), "20261216", str(N), str(BASE.rate_hz), *JOINTS],
-                           stdout=out, stderr=subprocess.STDOUT)
+        fuzzer.stdin.write("go\n")
+        fuzzer.stdin.flush()
+        ros.wait(lambda: "fuzzing" in log.read_text(), 10.0, "the fuzz to start")
+        assert len(ros.reports) < PERIODS, "the run was over before the fuzz started"
         ros.wait_report(PERIODS, STARTUP_S + PERIODS * 30.0)
         ros.wait_state("finished", 10.0)
         assert_alive(launch.procs)
