@@ -90,7 +90,7 @@ def test_ham_rc_run_drives_the_plant_to_active(spawn, tmp_path) -> None:
     with open(tmp_path / "stdout", "w") as stdout:
         proc = spawn([str(VENV_BIN / "ham-rc"), "run", str(CONFIG), "--out", str(out),
                       "--sim-time", "--quiet", "--timeout", "120",
-                      "--ros-arg=-p", "--ros-arg=supervisor:max_periods:=4"],
+                      "--ros-arg=-p", "--ros-arg=supervisor:max_periods:=8"],  # room to ask
                      stdout=stdout, stderr=subprocess.STDOUT, cwd=REPO, grace=15.0)
     with StackListener() as ros:
         ros.wait_report(1, 60.0)
