@@ -28,6 +28,7 @@ import json
 import os
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,8 @@ from ham_rc_plant.player import Command
 from ham_rc_plant.realtime import DeadlineClock
 
 __all__ = ["PlantNode", "main"]
+
+MATCH_WAIT_S = 5.0  # sim time: how long an unmatched foreign subscriber may hold the start
 
 
 class PlantNode(LifecycleNode):
@@ -233,16 +236,41 @@ class PlantNode(LifecycleNode):
                 self.get_logger().warning(f"realtime_priority {priority} not granted ({exc})")
 
     def _wait_for_consumers(self) -> None:
+        """Sim time: start once every consumer has acked and the samples and the clock reach
+        it. A consumer's subscription can be in the graph before it is matched to this node's
+        publisher (and anyone else's subscription can be matched first), so the wait is for
+        each consumer among the subscribers and for every subscriber in the graph to be
+        matched; after :data:`MATCH_WAIT_S` a subscriber that never matches (incompatible
+        QoS, someone else's) no longer holds the start, and what is still missing is logged."""
+        since = time.monotonic()
+        warned = False
         with self._lock:
-            while not self._stop.is_set() and (
-                any(c not in self._acks for c in self.consumers)
-                or self.pub_js.get_subscription_count() < len(self.consumers)
-                or (
-                    self.pub_clock is not None
-                    and self.pub_clock.get_subscription_count() < len(self.consumers)
-                )
-            ):
+            while not self._stop.is_set():
+                late = time.monotonic() - since >= MATCH_WAIT_S
+                missing = self._consumers_missing(strict=not late)
+                if missing is None:
+                    return
+                if late and not warned:
+                    warned = True
+                    self.get_logger().warning(f"sim time: still waiting for {missing}")
                 self._lock.wait(0.05)
+
+    def _consumers_missing(self, strict: bool) -> str | None:
+        """What the start still waits for (None: nothing)."""
+        silent = [c for c in self.consumers if c not in self._acks]
+        if silent:
+            return f"acks of {', '.join(silent)}"
+        for pub in (self.pub_js, self.pub_clock):
+            if pub is None:
+                continue
+            readers = self.get_subscriptions_info_by_topic(pub.topic_name)
+            absent = sorted(set(self.consumers) - {r.node_name for r in readers})
+            if absent:
+                return f"{', '.join(absent)} to subscribe to {pub.topic_name} (use_sim_time set?)"
+            matched = pub.get_subscription_count()
+            if matched < len(self.consumers) or (strict and matched < len(readers)):
+                return f"{len(readers) - matched} subscriber(s) of {pub.topic_name} to match"
+        return None
 
     def _one_sample(self) -> None:
         with self._lock:

@@ -1,0 +1,95 @@
+"""Sim-time start-up: the plant publishes no sample before each consumer can hear it.
+
+A consumer acks (so the plant knows it is alive) from its node; its ``/joint_states``
+subscription is a separate endpoint, discovered and matched on its own. Counting matched
+subscribers is not enough: anyone else's subscription (a probe, a recorder, ``ros2 topic
+echo``) can be matched first. Here a fake "learner" acks without subscribing while a probe
+subscribes: the plant must wait. Once the learner subscribes, it must get the very first
+sample the probe gets.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt64
+
+from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
+from ham_rc_msgs_py import names, qos
+from ham_rc_msgs_py.conversions import Feedforward, feedforward_to_msg
+from test_faults import BASE, N, launch  # noqa: F401 - launch is a fixture
+
+JOINTS = tuple(BASE["joint_names"])
+
+
+def _stamp(msg: JointState) -> int:
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(90)
+def test_plant_waits_for_each_consumers_subscription(launch) -> None:  # noqa: F811 - fixture
+    context = Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    executor = SingleThreadedExecutor(context=context)
+    lock = threading.Lock()
+    got: dict[str, list[int]] = {"probe": [], "learner": []}
+
+    def keep(who: str):
+        def _on(msg: JointState) -> None:
+            with lock:
+                got[who].append(_stamp(msg))
+        return _on
+
+    try:
+        learner = Node(names.LEARNER_NODE, context=context)
+        probe = Node("ham_rc_test_probe", context=context)
+        probe.create_subscription(JointState, names.JOINT_STATES, keep("probe"), qos.SAMPLES)
+        probe.create_subscription(Clock, names.CLOCK, lambda _: None, qos.CLOCK)
+        acks = learner.create_publisher(UInt64, names.ack_topic(names.LEARNER_NODE), qos.ACKS)
+        learner.create_timer(0.1, lambda: acks.publish(UInt64(data=0)))
+        feedforward = learner.create_publisher(FeedforwardMsg, names.FEEDFORWARD, qos.CONTROL)
+        executor.add_node(learner)
+        executor.add_node(probe)
+        spin = threading.Thread(target=executor.spin, daemon=True)
+        spin.start()
+
+        plant = launch("plant", sim_time_consumers="[learner]")
+        deadline = time.monotonic() + 30.0
+        while feedforward.get_subscription_count() < 1:  # the plant is up
+            assert time.monotonic() < deadline, "the plant did not come up"
+            time.sleep(0.1)
+        ff = Feedforward(1, 0.02, "base", np.zeros((N, len(JOINTS))), JOINTS, BASE.rate_hz, 0)
+        feedforward.publish(feedforward_to_msg(ff))
+        time.sleep(3.0)  # acks flowing, the probe matched, the plant active with a period
+        assert plant.poll() is None
+        with lock:
+            early = list(got["probe"])
+        assert not early, f"{len(early)} samples published before the learner subscribed"
+
+        learner.create_subscription(JointState, names.JOINT_STATES, keep("learner"), qos.SAMPLES)
+        learner.create_subscription(Clock, names.CLOCK, lambda _: None, qos.CLOCK)
+        deadline = time.monotonic() + 20.0
+        while True:
+            with lock:
+                if got["learner"] and got["probe"]:
+                    break
+            assert time.monotonic() < deadline, "no samples after the learner subscribed"
+            time.sleep(0.05)
+        time.sleep(0.5)
+        with lock:
+            assert got["learner"][0] == got["probe"][0], "the learner missed the first samples"
+            assert got["learner"] == got["probe"][: len(got["learner"])]
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        rclpy.shutdown(context=context)
