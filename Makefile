@@ -4,7 +4,7 @@
 #
 #   make bootstrap  .venv/ with the locked deps, the three Python packages (editable) and
 #                   src/ham_rc_msgs built and installed into the venv
-#   make lint       bootstrap, then ruff (lint, format check) and mypy on src/
+#   make lint       bootstrap, then ruff (lint, format check) on src/, test/, bench/ and mypy on src/
 #   make test       bootstrap, lint, then pytest (options in pytest.ini)
 #   make run        bootstrap, then $(RUN_CMD)
 #   make bench      bootstrap, then every bench/*.py
@@ -95,8 +95,8 @@ $(MSGS_STAMP): $(MSGS_SRC) $(STAMP)
 # Lint and types are part of the tests: configured once, at the root (ruff.toml, mypy.ini).
 LINT_PKGS := $(foreach p,$(PKGS),$(p)/$(notdir $(p)))
 lint: $(STAMP) $(MSGS_STAMP)
-	$(VENV)/bin/ruff check src
-	$(VENV)/bin/ruff format --check src
+	$(VENV)/bin/ruff check src test bench
+	$(VENV)/bin/ruff format --check src test bench
 	$(VENV)/bin/mypy $(LINT_PKGS)
 
 test: lint

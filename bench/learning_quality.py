@@ -51,7 +51,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -74,8 +74,12 @@ METHODS: dict[str, dict[str, object]] = {
     "paper (ε = 1)": {},
     "bounded 5 N m": BOUNDED,
     "bounded + measured": {**BOUNDED, "step_size": "measured", "min_improvement": 0.05},
-    "bounded + measured + conjugate": {**BOUNDED, "step_size": "measured", "direction": "conjugate",
-                                       "min_improvement": 0.05},  # = tracking_fast.yaml
+    "bounded + measured + conjugate": {
+        **BOUNDED,
+        "step_size": "measured",
+        "direction": "conjugate",
+        "min_improvement": 0.05,
+    },  # = tracking_fast.yaml
 }
 
 
@@ -92,8 +96,10 @@ class Metrics:
 
     def key(self) -> tuple[float, float, float]:
         """Ranking of the grid search: periods to 100x, then to 1000x, then best cost."""
+
         def n(p: int | None) -> float:
             return math.inf if p is None else float(p)
+
         return n(self.reach[100]), n(self.reach[1000]), self.best
 
 
@@ -121,8 +127,14 @@ def measure(result: ExperimentResult, first_cost: float) -> Metrics:
         hit = next((r for r in judged if r.cost <= first_cost / factor), None)
         reach[factor] = None if hit is None else hit.period
         reach_time[factor] = None if hit is None else hit.t0_s + period_s
-    return Metrics(reach, reach_time, judged[-1].cost, min(r.cost for r in judged),
-                   result.frozen_at, result.reports[-1].excess_time_s)
+    return Metrics(
+        reach,
+        reach_time,
+        judged[-1].cost,
+        min(r.cost for r in judged),
+        result.frozen_at,
+        result.reports[-1].excess_time_s,
+    )
 
 
 def variant(base: ExperimentConfig, **overrides: object) -> ExperimentConfig:
@@ -141,8 +153,9 @@ def timed(name: str, gains: str, job: Callable[[], ExperimentResult]) -> Run:
     return Run(name, gains, result if not error else None, time.perf_counter() - start, error)
 
 
-def arimoto_grid_search(base: ExperimentConfig, grid_p: Sequence[float], grid_d: Sequence[float],
-                        lead: int) -> list[tuple[ArimotoGains, Run]]:
+def arimoto_grid_search(
+    base: ExperimentConfig, grid_p: Sequence[float], grid_d: Sequence[float], lead: int
+) -> list[tuple[ArimotoGains, Run]]:
     """Run Arimoto PD on every (Γ_p, Γ_d) of the grid through the sweep code (ham-rc sweep's:
     ``ham_rc_learner.sweep``), one local worker process per core; failures recorded as timed()."""
     from functools import partial
@@ -154,12 +167,22 @@ def arimoto_grid_search(base: ExperimentConfig, grid_p: Sequence[float], grid_d:
     with open_executor() as (executor, _):
         outcomes = run_points(partial(simulate_arimoto, base, keep_signals=False), gains, executor)
     grid: list[tuple[ArimotoGains, Run]] = []
-    for g, outcome in zip(gains, outcomes):
+    for g, outcome in zip(gains, outcomes, strict=True):
         result, error = outcome.value, outcome.error or ""
         if result is not None and not all(math.isfinite(r.cost) for r in result.reports):
             error = "non-finite cost"
-        grid.append((g, Run("Arimoto PD", f"Γp = {g.proportional:g}, Γd = {g.derivative:g}",
-                            result if not error else None, outcome.wall_s, error)))
+        grid.append(
+            (
+                g,
+                Run(
+                    "Arimoto PD",
+                    f"Γp = {g.proportional:g}, Γd = {g.derivative:g}",
+                    result if not error else None,
+                    outcome.wall_s,
+                    error,
+                ),
+            )
+        )
     return grid
 
 
@@ -176,7 +199,9 @@ def main_table(runs: Sequence[Run], first_cost: float) -> list[str]:
     for run in runs:
         m = run.metrics(first_cost)
         if m is None:
-            lines.append(f"| {run.name} | {run.gains} | failed: {run.error} |||||||| {run.wall_s:.1f} |")
+            lines.append(
+                f"| {run.name} | {run.gains} | failed: {run.error} |||||||| {run.wall_s:.1f} |"
+            )
             continue
         lines.append(
             f"| {run.name} | {run.gains} | {cell(m.reach[10])} | {cell(m.reach[100])} | "
@@ -188,7 +213,8 @@ def main_table(runs: Sequence[Run], first_cost: float) -> list[str]:
 
 def grid_table(runs: Sequence[Run], first_cost: float, label: str) -> list[str]:
     lines = [
-        f"| {label} | periods to 10× | 100× | 1000× | best cost | final cost | freeze | Δt end [s] |",
+        f"| {label} | periods to 10× | 100× | 1000× | best cost | final cost | "
+        "freeze | Δt end [s] |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for run in runs:
@@ -219,38 +245,48 @@ class MethodFigures:
 def method_figures(result: ExperimentResult, first_cost: float) -> MethodFigures:
     """Return the figures of ``result`` (kept signals needed) relative to ``first_cost``."""
     judged = [r for r in result.reports if r.phase.judged]
-    reach = {f: next((r.period for r in judged if r.cost <= first_cost / f), None)
-             for f in NOISE_FACTORS}
+    reach = {
+        f: next((r.period for r in judged if r.cost <= first_cost / f), None) for f in NOISE_FACTORS
+    }
     last = judged[-1]
     clean = variant(result.config, **{"sensor.position_noise": 0.0, "sensor.velocity_noise": 0.0})
     u = result.inputs[last.period]
     true_final = clean.cost().value(clean.plant().run(u), u)
     perturbed = [r.period for r in result.reports if r.phase is Phase.PERTURBED]
-    peak_p = max((float(np.max(np.abs(result.inputs[p] - result.inputs[p - 1]))) for p in perturbed),
-                 default=None)
+    peak_p = max(
+        (float(np.max(np.abs(result.inputs[p] - result.inputs[p - 1]))) for p in perturbed),
+        default=None,
+    )
     peak_u = max(float(np.max(np.abs(v))) for v in result.inputs.values())
     dt_inf = max(r.excess_time_s for r in result.reports[-10:])
     return MethodFigures(reach, last.cost, true_final, dt_inf, peak_p, peak_u, result.frozen_at)
 
 
 def noisy(config: ExperimentConfig, sigma: float, **overrides: object) -> ExperimentConfig:
-    return variant(config, **{"sensor.position_noise": sigma, "sensor.velocity_noise": sigma,
-                              "sensor.seed": 1}, **overrides)
+    return variant(
+        config,
+        **{"sensor.position_noise": sigma, "sensor.velocity_noise": sigma, "sensor.seed": 1},
+        **overrides,
+    )
 
 
-def methods_at_noise(base: ExperimentConfig, gains: ArimotoGains, sigmas: Sequence[float]
-                     ) -> tuple[list[str], dict[tuple[str, float], ExperimentResult]]:
+def methods_at_noise(
+    base: ExperimentConfig, gains: ArimotoGains, sigmas: Sequence[float]
+) -> tuple[list[str], dict[tuple[str, float], ExperimentResult]]:
     """issue 12's tracking table: every method at every noise level (see the module docstring)."""
-    lines = ["| σ [rad, rad/s] | method | periods to 10× | 100× | 1000× | 10,000× | final cost "
-             "(measured) | final cost (true) | Δt∞ [s] | freeze | peak perturbation [N m] | "
-             "peak \|ū\| [N m] |", "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| σ [rad, rad/s] | method | periods to 10× | 100× | 1000× | 10,000× | final cost "
+        "(measured) | final cost (true) | Δt∞ [s] | freeze | peak perturbation [N m] | "
+        r"peak \|ū\| [N m] |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     runs: dict[tuple[str, float], ExperimentResult] = {}
     for sigma in sigmas:
         jobs: dict[str, Callable[[], ExperimentResult]] = {
-            name: (lambda o=overrides: simulate(noisy(base, sigma, **o)))
+            name: (lambda o=overrides, s=sigma: simulate(noisy(base, s, **o)))
             for name, overrides in METHODS.items()
         }
-        jobs["Arimoto PD"] = lambda: simulate_arimoto(noisy(base, sigma), gains)
+        jobs["Arimoto PD"] = lambda s=sigma: simulate_arimoto(noisy(base, s), gains)
         for name, job in jobs.items():
             run = timed(name, "", job)
             if run.result is None:
@@ -263,25 +299,31 @@ def methods_at_noise(base: ExperimentConfig, gains: ArimotoGains, sigmas: Sequen
                 f"| {sigma:g} | {name} | {cell(f.reach[10])} | {cell(f.reach[100])} | "
                 f"{cell(f.reach[1000])} | {cell(f.reach[10_000])} | {f.final:.3e} | "
                 f"{f.true_final:.3e} | {f.dt_inf:.3f} | {cell(f.frozen_at)} | {peak} | "
-                f"{f.peak_input:.1f} |")
+                f"{f.peak_input:.1f} |"
+            )
     return lines, runs
 
 
-def optimal_methods(config_path: Path, optimum: float, sigmas: Sequence[float]
-                    ) -> tuple[list[str], dict[tuple[str, float], ExperimentResult]]:
+def optimal_methods(
+    config_path: Path, optimum: float, sigmas: Sequence[float]
+) -> tuple[list[str], dict[tuple[str, float], ExperimentResult]]:
     """issue 12's optimal table: the reversal methods' gap to the model-based optimum."""
     paper = load_config(config_path)
     defaults = {"input_limit": [500.0, 500.0], "max_position": 3.0, "max_velocity": 20.0}
-    lines = ["| σ | method | plant limits | final cost (true) | gap to Γ* | periods to ≤ 1 % gap | "
-             "max \|y − Ry\| [rad] | peak perturbation [N m] | peak \|ū\| [N m] | fault |",
-             "|---:|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        "| σ | method | plant limits | final cost (true) | gap to Γ* | periods to ≤ 1 % gap | "
+        r"max \|y − Ry\| [rad] | peak perturbation [N m] | peak \|ū\| [N m] | fault |",
+        "|---:|---|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
     runs: dict[tuple[str, float], ExperimentResult] = {}
     for sigma in sigmas:
         for name, overrides in METHODS.items():
             limits = {} if name.startswith("paper") else defaults
-            overrides = {**overrides, "min_improvement": 0.0}  # learn all 100 periods
+            learn_all = {**overrides, "min_improvement": 0.0}  # learn all 100 periods
             label = "optimal.yaml's (raised)" if not limits else "defaults"
-            run = timed(name, "", lambda o={**overrides, **limits}: simulate(noisy(paper, sigma, **o)))
+            run = timed(
+                name, "", lambda o={**learn_all, **limits}, s=sigma: simulate(noisy(paper, s, **o))
+            )
             if run.result is None:
                 lines.append(f"| {sigma:g} | {name} | {label} | failed: {run.error} ||||||")
                 continue
@@ -295,13 +337,17 @@ def optimal_methods(config_path: Path, optimum: float, sigmas: Sequence[float]
                 f"| {sigma:g} | {name} | {label} | {f.true_final:.5f} | "
                 f"{100 * (f.true_final - optimum) / optimum:+.2f} % | {cell(within)} | "
                 f"{np.max(np.abs(y - y[::-1])):.4f} | {peak} | {f.peak_input:.1f} | "
-                f"{result.fault or '—'} |")
+                f"{result.fault or '—'} |"
+            )
     return lines, runs
 
 
-def plot_methods(tracking: dict[tuple[str, float], ExperimentResult],
-                 optimal: dict[tuple[str, float], ExperimentResult], optimum: float,
-                 path: Path) -> None:
+def plot_methods(
+    tracking: dict[tuple[str, float], ExperimentResult],
+    optimal: dict[tuple[str, float], ExperimentResult],
+    optimum: float,
+    path: Path,
+) -> None:
     """Judged cost against period at σ = 0: tracking (left, log y), optimal gap (right)."""
     import matplotlib
 
@@ -312,8 +358,9 @@ def plot_methods(tracking: dict[tuple[str, float], ExperimentResult],
     for (name, sigma), result in tracking.items():
         if sigma == 0:
             judged = [r for r in result.reports if r.phase.judged]
-            left.semilogy([r.period for r in judged], [r.cost for r in judged], ".-", ms=3,
-                          lw=1.1, label=name)
+            left.semilogy(
+                [r.period for r in judged], [r.cost for r in judged], ".-", ms=3, lw=1.1, label=name
+            )
     first = next(iter(tracking.values())).reports[0].cost
     for factor in NOISE_FACTORS:
         left.axhline(first / factor, color="0.6", lw=0.8, ls=":")
@@ -321,9 +368,14 @@ def plot_methods(tracking: dict[tuple[str, float], ExperimentResult],
     for (name, sigma), result in optimal.items():
         if sigma == 0:
             judged = [r for r in result.reports if r.phase.judged]
-            right.semilogy([r.period for r in judged],
-                           [max(r.cost - optimum, 1e-6) / optimum for r in judged], ".-", ms=3,
-                           lw=1.1, label=name)
+            right.semilogy(
+                [r.period for r in judged],
+                [max(r.cost - optimum, 1e-6) / optimum for r in judged],
+                ".-",
+                ms=3,
+                lw=1.1,
+                label=name,
+            )
     right.axhline(0.01, color="0.6", lw=0.8, ls=":")
     right.set_title(f"optimal (28), σ = 0: (Γ − Γ*) / Γ*, Γ* = {optimum:g}")
     for ax in (left, right):
@@ -349,15 +401,28 @@ def plot(runs: Sequence[Run], first_cost: float, path: Path) -> None:
             continue
         judged = [r for r in run.result.reports if r.phase.judged]
         style = "--" if "no freeze" in run.name else "-"  # drawn over the frozen variant
-        line, = ax.semilogy([r.period for r in judged], [r.cost for r in judged], ".", ls=style,
-                            ms=3, lw=1.2, label=f"{run.name} ({run.gains})")
+        (line,) = ax.semilogy(
+            [r.period for r in judged],
+            [r.cost for r in judged],
+            ".",
+            ls=style,
+            ms=3,
+            lw=1.2,
+            label=f"{run.name} ({run.gains})",
+        )
         if run.result.frozen_at is not None:
             frozen = next(r for r in run.result.reports if r.period == run.result.frozen_at)
             ax.semilogy([frozen.period], [frozen.cost], "x", color=line.get_color(), ms=8)
     for factor in FACTORS:
         ax.axhline(first_cost / factor, color="0.6", lw=0.8, ls=":")
-        ax.text(ax.get_xlim()[1], first_cost / factor, f" ÷{factor}", va="center", fontsize=8,
-                color="0.4")
+        ax.text(
+            ax.get_xlim()[1],
+            first_cost / factor,
+            f" ÷{factor}",
+            va="center",
+            fontsize=8,
+            color="0.4",
+        )
     ax.set_xlabel("period (all periods counted; perturbed periods not drawn)")
     ax.set_ylabel("cost (26) of the period")
     ax.set_title("Tracking §4.1: learning curves in the same repetitive harness (× = freeze)")
@@ -374,34 +439,76 @@ def floats(text: str) -> list[float]:
 
 
 def header() -> str:
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     load = "/".join(f"{v:.2f}" for v in os.getloadavg())
-    return (f"learning quality benchmark  {now}  cpu {platform.processor() or '?'}/"
-            f"{platform.machine()}  cores {os.cpu_count()}  load {load}  "
-            f"python {platform.python_version()}  numpy {np.__version__}")
+    return (
+        f"learning quality benchmark  {now}  cpu {platform.processor() or '?'}/"
+        f"{platform.machine()}  cores {os.cpu_count()}  load {load}  "
+        f"python {platform.python_version()}  numpy {np.__version__}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=CONFIG, help="tracking config (default %(default)s)")
-    parser.add_argument("--periods", type=int, default=120, metavar="N", help="periods per run (default 120)")
-    parser.add_argument("--grid-p", type=floats, default=floats("25,50,100,150,200"), metavar="LIST",
-                        help="Γ_p values of the grid [N m/rad] (default 25,50,100,150,200)")
-    parser.add_argument("--grid-d", type=floats, default=floats("5,10,20,30,40"), metavar="LIST",
-                        help="Γ_d values of the grid [N m s/rad] (default 5,10,20,30,40)")
-    parser.add_argument("--lead", type=int, default=1, help="samples ahead in the PD law (default 1)")
-    parser.add_argument("--k-grid", type=floats, default=floats("2500,5000,10000,15000"), metavar="LIST",
-                        help="K values swept for the paper's law ('' to skip; default 2500,5000,10000,15000)")
-    parser.add_argument("--out", type=Path, default=OUT_DIR, help="output directory (default bench/out)")
-    parser.add_argument("--noise", type=floats, default=floats("0,1e-4,1e-3"), metavar="LIST",
-                        help="sensor noise levels σ of the methods table (default 0,1e-4,1e-3)")
-    parser.add_argument("--optimal-config", type=Path, default=ROOT / "config" / "optimal.yaml",
-                        help="optimal config of the methods table (default %(default)s)")
-    parser.add_argument("--optimum", type=float, default=OPTIMUM_28,
-                        help="model-based optimum Γ* of that config (bench/optimality_gap.py; "
-                             "default %(default)s)")
-    parser.add_argument("--methods-periods", type=int, default=60, metavar="N",
-                        help="tracking periods per run of the methods table (default 60)")
+    parser.add_argument(
+        "--config", type=Path, default=CONFIG, help="tracking config (default %(default)s)"
+    )
+    parser.add_argument(
+        "--periods", type=int, default=120, metavar="N", help="periods per run (default 120)"
+    )
+    parser.add_argument(
+        "--grid-p",
+        type=floats,
+        default=floats("25,50,100,150,200"),
+        metavar="LIST",
+        help="Γ_p values of the grid [N m/rad] (default 25,50,100,150,200)",
+    )
+    parser.add_argument(
+        "--grid-d",
+        type=floats,
+        default=floats("5,10,20,30,40"),
+        metavar="LIST",
+        help="Γ_d values of the grid [N m s/rad] (default 5,10,20,30,40)",
+    )
+    parser.add_argument(
+        "--lead", type=int, default=1, help="samples ahead in the PD law (default 1)"
+    )
+    parser.add_argument(
+        "--k-grid",
+        type=floats,
+        default=floats("2500,5000,10000,15000"),
+        metavar="LIST",
+        help="K values swept for the paper's law ('' to skip; default 2500,5000,10000,15000)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=OUT_DIR, help="output directory (default bench/out)"
+    )
+    parser.add_argument(
+        "--noise",
+        type=floats,
+        default=floats("0,1e-4,1e-3"),
+        metavar="LIST",
+        help="sensor noise levels σ of the methods table (default 0,1e-4,1e-3)",
+    )
+    parser.add_argument(
+        "--optimal-config",
+        type=Path,
+        default=ROOT / "config" / "optimal.yaml",
+        help="optimal config of the methods table (default %(default)s)",
+    )
+    parser.add_argument(
+        "--optimum",
+        type=float,
+        default=OPTIMUM_28,
+        help="model-based optimum Γ* of that config (bench/optimality_gap.py; default %(default)s)",
+    )
+    parser.add_argument(
+        "--methods-periods",
+        type=int,
+        default=60,
+        metavar="N",
+        help="tracking periods per run of the methods table (default 60)",
+    )
     args = parser.parse_args(argv)
     started = time.perf_counter()
 
@@ -409,47 +516,81 @@ def main(argv: list[str] | None = None) -> int:
     if base.mode != "tracking":
         parser.error(f"{args.config}: needs a tracking config, got mode {base.mode!r}")
     print(header())
-    print(f"config {args.config.name}: L = {base.period_s:g} s at {base.rate_hz:g} Hz, "
-          f"b = {base['error_bound']:g}, K = {base['gain']:g}, ε = {base['epsilon']:g}, "
-          f"freeze_replay {base['freeze_replay']}, {args.periods} periods per run")
+    print(
+        f"config {args.config.name}: L = {base.period_s:g} s at {base.rate_hz:g} Hz, "
+        f"b = {base['error_bound']:g}, K = {base['gain']:g}, ε = {base['epsilon']:g}, "
+        f"freeze_replay {base['freeze_replay']}, {args.periods} periods per run"
+    )
 
-    paper = timed("paper (27), stop rule paper", f"K = {base['gain']:g}",
-                  lambda: simulate(variant(base, stop_rule="paper"), keep_signals=False))
+    paper = timed(
+        "paper (27), stop rule paper",
+        f"K = {base['gain']:g}",
+        lambda: simulate(variant(base, stop_rule="paper"), keep_signals=False),
+    )
     assert paper.result is not None, paper.error
     first_cost = paper.result.reports[0].cost
-    print(f"period 1 cost (ū ≡ 0): {first_cost:.6g}; levels ÷10 {first_cost / 10:.3g}, "
-          f"÷100 {first_cost / 100:.3g}, ÷1000 {first_cost / 1000:.3g}")
-    safeguarded = timed("paper (27), safeguarded", f"K = {base['gain']:g}",
-                        lambda: simulate(variant(base, stop_rule="safeguarded"), keep_signals=False))
+    print(
+        f"period 1 cost (ū ≡ 0): {first_cost:.6g}; levels ÷10 {first_cost / 10:.3g}, "
+        f"÷100 {first_cost / 100:.3g}, ÷1000 {first_cost / 1000:.3g}"
+    )
+    safeguarded = timed(
+        "paper (27), safeguarded",
+        f"K = {base['gain']:g}",
+        lambda: simulate(variant(base, stop_rule="safeguarded"), keep_signals=False),
+    )
 
     print(f"\n## Grid search, Arimoto PD (lead {args.lead}, freeze on cost increase)\n")
     grid = arimoto_grid_search(base, args.grid_p, args.grid_d, args.lead)
     print("\n".join(grid_table([run for _, run in grid], first_cost, "Γ_p, Γ_d")))
-    ranked = [(run.metrics(first_cost), gains, run) for gains, run in grid if run.result is not None]
+    ranked = [
+        (run.metrics(first_cost), gains, run) for gains, run in grid if run.result is not None
+    ]
     _, best_gains, arimoto = min(ranked, key=lambda item: item[0].key())
     kp, kd = best_gains.proportional, best_gains.derivative
-    print(f"\nchosen: Γ_p = {kp:g} N m/rad, Γ_d = {kd:g} N m s/rad (both joints), lead {args.lead} sample "
-          f"(best by periods to 100×, then 1000×, then best cost)")
+    print(
+        f"\nchosen: Γ_p = {kp:g} N m/rad, Γ_d = {kd:g} N m s/rad (both joints), "
+        f"lead {args.lead} sample "
+        f"(best by periods to 100×, then 1000×, then best cost)"
+    )
     arimoto.name = "Arimoto PD, freeze (rule 10)"
     chosen = f"Γp = {kp:g}, Γd = {kd:g}"
-    free = timed("Arimoto PD, no freeze", chosen,
-                 lambda: simulate_arimoto(base, best_gains, freeze=False, keep_signals=False))
+    free = timed(
+        "Arimoto PD, no freeze",
+        chosen,
+        lambda: simulate_arimoto(base, best_gains, freeze=False, keep_signals=False),
+    )
     other_lead = 0 if args.lead != 0 else 1
-    shifted = timed(f"Arimoto PD, freeze, lead {other_lead}", chosen,
-                    lambda: simulate_arimoto(base, ArimotoGains(kp, kd, other_lead), keep_signals=False))
+    shifted = timed(
+        f"Arimoto PD, freeze, lead {other_lead}",
+        chosen,
+        lambda: simulate_arimoto(base, ArimotoGains(kp, kd, other_lead), keep_signals=False),
+    )
 
-    shifted_free = timed(f"Arimoto PD, no freeze, lead {other_lead}", chosen,
-                         lambda: simulate_arimoto(base, ArimotoGains(kp, kd, other_lead), freeze=False,
-                                                  keep_signals=False))
+    shifted_free = timed(
+        f"Arimoto PD, no freeze, lead {other_lead}",
+        chosen,
+        lambda: simulate_arimoto(
+            base, ArimotoGains(kp, kd, other_lead), freeze=False, keep_signals=False
+        ),
+    )
 
     sweep: list[Run] = []
     if args.k_grid:
-        print("\n## Sweep of the paper law's K (fairness check; the main table keeps the config's K)\n")
+        print(
+            "\n## Sweep of the paper law's K (fairness check; the main table keeps "
+            "the config's K)\n"
+        )
         for rule in ("paper", "safeguarded"):
             for k in args.k_grid:
-                sweep.append(timed(f"paper (27), {rule}", f"{rule}, K = {k:g}",
-                                   lambda r=rule, g=k: simulate(variant(base, stop_rule=r, gain=g),
-                                                                keep_signals=False)))
+                sweep.append(
+                    timed(
+                        f"paper (27), {rule}",
+                        f"{rule}, K = {k:g}",
+                        lambda r=rule, g=k: simulate(
+                            variant(base, stop_rule=r, gain=g), keep_signals=False
+                        ),
+                    )
+                )
         print("\n".join(grid_table(sweep, first_cost, "stop rule, K")))
 
     runs = [paper, safeguarded, arimoto, free, shifted, shifted_free]
@@ -459,10 +600,13 @@ def main(argv: list[str] | None = None) -> int:
     plot(runs, first_cost, path)
     print(f"\nplot: {path}")
 
-    print(f"\n## issue 12: methods at sensor noise σ (tracking, {args.methods_periods} periods; "
-          "periods to a level count every period, the levels judge base and frozen ones)\n")
-    table, tracking_runs = methods_at_noise(variant(base, max_periods=args.methods_periods),
-                                            best_gains, args.noise)
+    print(
+        f"\n## issue 12: methods at sensor noise σ (tracking, {args.methods_periods} periods; "
+        "periods to a level count every period, the levels judge base and frozen ones)\n"
+    )
+    table, tracking_runs = methods_at_noise(
+        variant(base, max_periods=args.methods_periods), best_gains, args.noise
+    )
     print("\n".join(table))
     print(f"\n## issue 12: optimal (28), gap to the model-based optimum Γ* = {args.optimum:g}\n")
     table, optimal_runs = optimal_methods(args.optimal_config, args.optimum, args.noise)

@@ -24,7 +24,7 @@ import platform
 import statistics
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -71,31 +71,38 @@ def integrator_us_per_sample(config: ExperimentConfig, repeat: int) -> float:
 
 
 def header() -> str:
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     cpu = platform.processor() or "?"
-    return (f"offline twin benchmark  {now}  cpu {cpu}/{platform.machine()}  "
-            f"cores {os.cpu_count()}  python {platform.python_version()}  numpy {np.__version__}")
+    return (
+        f"offline twin benchmark  {now}  cpu {cpu}/{platform.machine()}  "
+        f"cores {os.cpu_count()}  python {platform.python_version()}  numpy {np.__version__}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, metavar="N",
-                        help="runs per measurement (default 3)")
+    parser.add_argument(
+        "--repeat", type=int, default=3, metavar="N", help="runs per measurement (default 3)"
+    )
     parser.add_argument("--quick", action="store_true", help="1 repeat, skip the 2 kHz run")
     args = parser.parse_args(argv)
     repeat = 1 if args.quick else max(1, args.repeat)
     base = load_config(CONFIG)
     print(header())
-    print(f"config {CONFIG.name}: {base.period_s:g} s period at {base.rate_hz:g} Hz, "
-          f"max_periods {base['max_periods']}, repeat {repeat}")
+    print(
+        f"config {CONFIG.name}: {base.period_s:g} s period at {base.rate_hz:g} Hz, "
+        f"max_periods {base['max_periods']}, repeat {repeat}"
+    )
 
     walls, sim, periods = best_of(base, repeat)
     best, median = min(walls), statistics.median(walls)
     verdict = "PASS" if sim / best >= TARGET_RTF else "FAIL"
     print(f"\n[1] full experiment: {periods} periods, {sim:.3f} s simulated")
     print(f"    wall best {best:.3f} s  median {median:.3f} s")
-    print(f"    RTF  best {sim / best:.1f}x  median {sim / median:.1f}x  "
-          f"target >= {TARGET_RTF:g}x: {verdict}")
+    print(
+        f"    RTF  best {sim / best:.1f}x  median {sim / median:.1f}x  "
+        f"target >= {TARGET_RTF:g}x: {verdict}"
+    )
 
     rates = [500.0, 1000.0] + ([] if args.quick else [2000.0])
     print("\n[2] sample rate, 10 periods")
@@ -114,9 +121,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"    {ran:>8d} {wall:>8.3f} {1e3 * wall / ran:>10.2f} {sim / wall:>7.1f}x")
 
     us = integrator_us_per_sample(base, repeat)
-    print(f"\n[4] integrator alone: SampledPlant.run, {INTEGRATOR_SAMPLES} samples, "
-          f"substeps {base['substeps']}: {us:.2f} µs/sample "
-          f"({1e6 / us / base.rate_hz:.0f}x real time at {base.rate_hz:g} Hz)")
+    print(
+        f"\n[4] integrator alone: SampledPlant.run, {INTEGRATOR_SAMPLES} samples, "
+        f"substeps {base['substeps']}: {us:.2f} µs/sample "
+        f"({1e6 / us / base.rate_hz:.0f}x real time at {base.rate_hz:g} Hz)"
+    )
     return 0
 
 

@@ -37,6 +37,7 @@ bench/optimality_gap.py [--knots 40,80,160,320] [--maxiter N] [--full-maxiter N]
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import platform
@@ -44,7 +45,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -96,8 +97,9 @@ class DiscreteModel:
         c1, c2 = arm.d1 + kd1, arm.d2 + kd2
         cos, sin = math.cos, math.sin
 
-        def f(q1: float, q2: float, p1: float, p2: float, u1: float, u2: float
-              ) -> tuple[float, float, float, float]:
+        def f(
+            q1: float, q2: float, p1: float, p2: float, u1: float, u2: float
+        ) -> tuple[float, float, float, float]:
             c = cos(q2)
             s = sin(q2)
             m11 = b12 + b3x2 * c
@@ -108,8 +110,9 @@ class DiscreteModel:
             dh = b3 * s * (v1 * v1 + v1 * v2)
             return v1, v2, u1 - kp1 * q1 - c1 * v1, u2 - kp2 * q2 - c2 * v2 - dh
 
-        def vjp(q1: float, q2: float, p1: float, p2: float,
-                a1: float, a2: float, a3: float, a4: float) -> tuple[float, float, float, float]:
+        def vjp(
+            q1: float, q2: float, p1: float, p2: float, a1: float, a2: float, a3: float, a4: float
+        ) -> tuple[float, float, float, float]:
             """Return aᵀ ∂f/∂x at x = (q, p); aᵀ ∂f/∂ū is (a3, a4)."""
             c = cos(q2)
             s = sin(q2)
@@ -243,8 +246,14 @@ class Stage:
     u: np.ndarray
 
 
-def optimise(model: DiscreteModel, basis: np.ndarray | None, start: np.ndarray, label: str,
-             maxiter: int, log: Callable[[str], None]) -> Stage:
+def optimise(
+    model: DiscreteModel,
+    basis: np.ndarray | None,
+    start: np.ndarray,
+    label: str,
+    maxiter: int,
+    log: Callable[[str], None],
+) -> Stage:
     """Minimise Γ(P θ) over θ (P = ``basis``; None: θ is ū itself) with L-BFGS-B from ``start``.
 
     ``start`` is θ (knots × 2) or ū (N × 2 when ``basis`` is None).
@@ -262,17 +271,39 @@ def optimise(model: DiscreteModel, basis: np.ndarray | None, start: np.ndarray, 
         return value, g.ravel()
 
     begin = time.perf_counter()
-    res = minimize(fun, start.ravel(), jac=True, method="L-BFGS-B",
-                   options={"maxiter": maxiter, "maxfun": 2 * maxiter, "ftol": 1e-13,
-                            "gtol": 1e-12, "maxcor": 30})
+    res = minimize(
+        fun,
+        start.ravel(),
+        jac=True,
+        method="L-BFGS-B",
+        options={
+            "maxiter": maxiter,
+            "maxfun": 2 * maxiter,
+            "ftol": 1e-13,
+            "gtol": 1e-12,
+            "maxcor": 30,
+        },
+    )
     theta = res.x.reshape(shape)
     u = theta if basis is None else basis @ theta
     _, grad = model.value_and_gradient(u)
-    stage = Stage(label, theta.size, float(res.fun), int(res.nit), evaluations,
-                  time.perf_counter() - begin, float(np.linalg.norm(grad)), str(res.message), u)
-    log(f"  {label:<34} {stage.parameters:>5} params  Γ = {stage.cost:.6f}  {stage.iterations:>4} it "
+    stage = Stage(
+        label,
+        theta.size,
+        float(res.fun),
+        int(res.nit),
+        evaluations,
+        time.perf_counter() - begin,
+        float(np.linalg.norm(grad)),
+        str(res.message),
+        u,
+    )
+    log(
+        f"  {label:<34} {stage.parameters:>5} params  Γ = {stage.cost:.6f}  "
+        f"{stage.iterations:>4} it "
         f"{stage.evaluations:>4} ev  {stage.wall_s:6.1f} s  ‖∇Γ‖ = {stage.grad_norm:.2e}  "
-        f"({stage.message})")
+        f"({stage.message})"
+    )
     return stage
 
 
@@ -296,7 +327,9 @@ def check_gradient(model: DiscreteModel, u: np.ndarray, rng: np.random.Generator
     return worst
 
 
-def plot(times: np.ndarray, config: ExperimentConfig, curves: dict[str, np.ndarray], path: Path) -> None:
+def plot(
+    times: np.ndarray, config: ExperimentConfig, curves: dict[str, np.ndarray], path: Path
+) -> None:
     """θ1 and θ2 of each trajectory against t, with the via poses (28) marked."""
     import matplotlib
 
@@ -322,11 +355,13 @@ def plot(times: np.ndarray, config: ExperimentConfig, curves: dict[str, np.ndarr
 
 
 def header() -> str:
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     load = "/".join(f"{v:.2f}" for v in os.getloadavg())
-    return (f"optimality gap benchmark  {now}  cpu {platform.processor() or '?'}/"
-            f"{platform.machine()}  cores {os.cpu_count()}  load {load}  "
-            f"python {platform.python_version()}  numpy {np.__version__}")
+    return (
+        f"optimality gap benchmark  {now}  cpu {platform.processor() or '?'}/"
+        f"{platform.machine()}  cores {os.cpu_count()}  load {load}  "
+        f"python {platform.python_version()}  numpy {np.__version__}"
+    )
 
 
 def variant(base: ExperimentConfig, **overrides: object) -> ExperimentConfig:
@@ -340,33 +375,60 @@ def gap(value: float, optimum: float) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", type=Path, default=CONFIG, help="optimal config (default %(default)s)")
-    parser.add_argument("--knots", default="40,80,160,320", metavar="LIST",
-                        help="interval counts of the piecewise-linear stages, each dividing the next "
-                             "(default 40,80,160,320)")
-    parser.add_argument("--maxiter", type=int, default=300, help="L-BFGS-B iterations per knot stage")
-    parser.add_argument("--full-maxiter", type=int, default=400,
-                        help="L-BFGS-B iterations of each full 4000-sample stage (0: skip)")
-    parser.add_argument("--no-learned-start", action="store_true",
-                        help="skip the full-ZOH run started from the learned input")
-    parser.add_argument("--descent-steps", type=int, default=300,
-                        help="most steps of the ideal steepest descent of [4] (default 300)")
-    parser.add_argument("--no-variants", dest="variants", action="store_false",
-                        help="skip the learner variants of [4]")
-    parser.add_argument("--out", type=Path, default=OUT_DIR, help="output directory (default bench/out)")
+    parser.add_argument(
+        "--config", type=Path, default=CONFIG, help="optimal config (default %(default)s)"
+    )
+    parser.add_argument(
+        "--knots",
+        default="40,80,160,320",
+        metavar="LIST",
+        help="interval counts of the piecewise-linear stages, each dividing the next "
+        "(default 40,80,160,320)",
+    )
+    parser.add_argument(
+        "--maxiter", type=int, default=300, help="L-BFGS-B iterations per knot stage"
+    )
+    parser.add_argument(
+        "--full-maxiter",
+        type=int,
+        default=400,
+        help="L-BFGS-B iterations of each full 4000-sample stage (0: skip)",
+    )
+    parser.add_argument(
+        "--no-learned-start",
+        action="store_true",
+        help="skip the full-ZOH run started from the learned input",
+    )
+    parser.add_argument(
+        "--descent-steps",
+        type=int,
+        default=300,
+        help="most steps of the ideal steepest descent of [4] (default 300)",
+    )
+    parser.add_argument(
+        "--no-variants",
+        dest="variants",
+        action="store_false",
+        help="skip the learner variants of [4]",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=OUT_DIR, help="output directory (default bench/out)"
+    )
     args = parser.parse_args(argv)
     intervals = [int(v) for v in args.knots.split(",") if v.strip()]
-    if not intervals or any(b % a for a, b in zip(intervals, intervals[1:])):
+    if not intervals or any(b % a for a, b in itertools.pairwise(intervals)):
         parser.error("--knots: each interval count must divide the next")
     started = time.perf_counter()
     log = print
 
     config = load_config(args.config)
     print(header())
-    print(f"config {args.config.name}: L = {config.period_s:g} s, {config.n_samples} samples at "
-          f"{config.rate_hz:g} Hz, k_d = {config['optimal.k_d']:g}, k_t = {config['optimal.k_t']:g}, "
-          f"k_u = {config['optimal.k_u']:g}, δ = {config['optimal.delta_s']:g} s, "
-          f"learner K = {config['gain']:g}, {config['max_periods']} periods")
+    print(
+        f"config {args.config.name}: L = {config.period_s:g} s, {config.n_samples} samples at "
+        f"{config.rate_hz:g} Hz, k_d = {config['optimal.k_d']:g}, k_t = {config['optimal.k_t']:g}, "
+        f"k_u = {config['optimal.k_u']:g}, δ = {config['optimal.delta_s']:g} s, "
+        f"learner K = {config['gain']:g}, {config['max_periods']} periods"
+    )
 
     # 1. the learned input, from the offline twin
     begin = time.perf_counter()
@@ -378,15 +440,22 @@ def main(argv: list[str] | None = None) -> int:
     bases = [r for r in twin.reports if r.phase is Phase.BASE]
     best_base = min(bases, key=lambda r: r.cost)
     c_best_base, _ = project_cost(config, twin.inputs[best_base.period])
-    print(f"\n[1] twin: {len(twin.reports)} periods in {twin_s:.1f} s, frozen at {twin.frozen_at}; "
-          f"last period {last.period} ({last.phase.value}) cost in the run {last.cost:.6f}")
+    print(
+        f"\n[1] twin: {len(twin.reports)} periods in {twin_s:.1f} s, frozen at {twin.frozen_at}; "
+        f"last period {last.period} ({last.phase.value}) cost in the run {last.cost:.6f}"
+    )
     print(f"    learned input (period {last.period}) from exact rest: Γ = {c_learned:.6f}")
     if twin.frozen_at is not None:
         stop = next(r for r in twin.reports if r.period == twin.frozen_at)
-        print(f"    i_stp = {stop.period}: its input cost {stop.cost:.6f} in its own period (the rise "
-              f"that froze learning); it is the input replayed after the freeze")
-    print(f"    best base input (period {best_base.period}, {best_base.cost:.6f} in the run) "
-          f"from exact rest: Γ = {c_best_base:.6f}")
+        print(
+            f"    i_stp = {stop.period}: its input cost {stop.cost:.6f} in its own "
+            "period (the rise "
+            f"that froze learning); it is the input replayed after the freeze"
+        )
+    print(
+        f"    best base input (period {best_base.period}, {best_base.cost:.6f} in the run) "
+        f"from exact rest: Γ = {c_best_base:.6f}"
+    )
 
     # 2. model-based optimum
     model = DiscreteModel(config)
@@ -395,10 +464,12 @@ def main(argv: list[str] | None = None) -> int:
     value, _ = model.value_and_gradient(check_u)
     eval_s = time.perf_counter() - begin
     y_model = model.outputs(u_learned)
-    print(f"\n[2] model: forward + adjoint {1e3 * eval_s:.0f} ms per evaluation; "
-          f"max |y_model − y_plant| = {np.max(np.abs(y_model - y_learned)):.1e} rad; "
-          f"adjoint vs central differences: rel. error "
-          f"{check_gradient(model, check_u, np.random.default_rng(1)):.1e}")
+    print(
+        f"\n[2] model: forward + adjoint {1e3 * eval_s:.0f} ms per evaluation; "
+        f"max |y_model − y_plant| = {np.max(np.abs(y_model - y_learned)):.1e} rad; "
+        f"adjoint vs central differences: rel. error "
+        f"{check_gradient(model, check_u, np.random.default_rng(1)):.1e}"
+    )
     stages: list[Stage] = []
     theta = np.zeros((intervals[0] + 1, 2))
     previous: int | None = None
@@ -414,17 +485,29 @@ def main(argv: list[str] | None = None) -> int:
         theta = np.linalg.lstsq(basis, stage.u, rcond=None)[0]
         previous = m
     if args.full_maxiter > 0:
-        stages.append(optimise(model, None, stages[-1].u, f"ZOH, {config.n_samples} samples",
-                               args.full_maxiter, log))
+        stages.append(
+            optimise(
+                model,
+                None,
+                stages[-1].u,
+                f"ZOH, {config.n_samples} samples",
+                args.full_maxiter,
+                log,
+            )
+        )
         if not args.no_learned_start:
-            stages.append(optimise(model, None, u_learned, "ZOH, from the learned ū",
-                                   args.full_maxiter, log))
+            stages.append(
+                optimise(model, None, u_learned, "ZOH, from the learned ū", args.full_maxiter, log)
+            )
     best = min(stages, key=lambda s: s.cost)
     c_opt, y_opt = project_cost(config, best.u)
 
     # 3. report
     mu = config["optimal.k_u"] / config.rate_hz
-    print("\n## Refinement (each stage warm-started by the previous; Γ by SampledPlant + OptimalCost)\n")
+    print(
+        "\n## Refinement (each stage warm-started by the previous; Γ by "
+        "SampledPlant + OptimalCost)\n"
+    )
     print("| stage | parameters | Γ | ΔΓ vs previous stage | ‖∇Γ‖ | ‖∇Γ‖²/(2μ) | wall [s] |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     prev_cost: float | None = None
@@ -432,41 +515,72 @@ def main(argv: list[str] | None = None) -> int:
     for s in stages:
         cost, _ = project_cost(config, s.u)
         change = "—" if prev_cost is None else f"{cost - prev_cost:+.2e}"
-        print(f"| {s.label} | {s.parameters} | {cost:.8f} | {change} | {s.grad_norm:.2e} | "
-              f"{s.grad_norm ** 2 / (2 * mu):.1e} | {s.wall_s:.1f} |")
+        print(
+            f"| {s.label} | {s.parameters} | {cost:.8f} | {change} | {s.grad_norm:.2e} | "
+            f"{s.grad_norm**2 / (2 * mu):.1e} | {s.wall_s:.1f} |"
+        )
         if s.label.startswith("ZOH"):
             finals.append(cost)
         else:
             prev_cost = cost
-    precision = best.grad_norm ** 2 / (2 * mu)
-    print(f"\noptimum: {best.label}, Γ* ≤ {c_opt:.8f} (max |ū| = {np.max(np.abs(best.u)):.1f} N m, "
-          f"input_limit {config['input_limit']} not active)")
-    print(f"precision: ‖∇Γ‖ = {best.grad_norm:.1e} at the end, so Γ − Γ* ≈ ‖∇Γ‖²/(2μ) = "
-          f"{precision:.1e} "
-          f"if the Hessian there is ≥ μ I (μ = k_u/rate = {mu:.0e}, the input term's curvature)"
-          + (f"; the full-ZOH runs from the PL solution and from the learned ū agree to "
-             f"|ΔΓ| = {max(finals) - min(finals):.1e}" if len(finals) > 1 else ""))
+    precision = best.grad_norm**2 / (2 * mu)
+    print(
+        f"\noptimum: {best.label}, Γ* ≤ {c_opt:.8f} (max |ū| = {np.max(np.abs(best.u)):.1f} N m, "
+        f"input_limit {config['input_limit']} not active)"
+    )
+    print(
+        f"precision: ‖∇Γ‖ = {best.grad_norm:.1e} at the end, so Γ − Γ* ≈ ‖∇Γ‖²/(2μ) = "
+        f"{precision:.1e} "
+        f"if the Hessian there is ≥ μ I (μ = k_u/rate = {mu:.0e}, the input term's curvature)"
+        + (
+            f"; the full-ZOH runs from the PL solution and from the learned ū agree to "
+            f"|ΔΓ| = {max(finals) - min(finals):.1e}"
+            if len(finals) > 1
+            else ""
+        )
+    )
     print("\n## Gap of the learned input to the optimum (all from exact rest at the origin)\n")
-    print("| input | Γ | gap to optimum | max \\|y − Ry\\| [rad] | y(L/2) [rad] | max \\|ū\\| [N m] |")
+    print(
+        "| input | Γ | gap to optimum | max \\|y − Ry\\| [rad] | y(L/2) [rad] | max \\|ū\\| [N m] |"
+    )
     print("|---|---:|---:|---:|---:|---:|")
     n2 = config.n_samples // 2
-    rows = [(f"learned, last period {last.period} ({last.phase.value})", c_learned, y_learned, u_learned),
-            (f"learned, best base period {best_base.period}", c_best_base,
-             project_cost(config, twin.inputs[best_base.period])[1], twin.inputs[best_base.period]),
-            (f"model-based optimum ({best.label})", c_opt, y_opt, best.u)]
+    rows = [
+        (
+            f"learned, last period {last.period} ({last.phase.value})",
+            c_learned,
+            y_learned,
+            u_learned,
+        ),
+        (
+            f"learned, best base period {best_base.period}",
+            c_best_base,
+            project_cost(config, twin.inputs[best_base.period])[1],
+            twin.inputs[best_base.period],
+        ),
+        (f"model-based optimum ({best.label})", c_opt, y_opt, best.u),
+    ]
     for label, cost, y, u in rows:
-        print(f"| {label} | {cost:.6f} | {gap(cost, c_opt):+.2f} % | {np.max(np.abs(y - y[::-1])):.4f} | "
-              f"({y[n2, 0]:.3f}, {y[n2, 1]:.3f}) | {np.max(np.abs(u)):.1f} |")
+        print(
+            f"| {label} | {cost:.6f} | {gap(cost, c_opt):+.2f} % | "
+            f"{np.max(np.abs(y - y[::-1])):.4f} | "
+            f"({y[n2, 0]:.3f}, {y[n2, 1]:.3f}) | {np.max(np.abs(u)):.1f} |"
+        )
     verdict = "PASS" if gap(c_learned, c_opt) <= TARGET_GAP_PERCENT else "FAIL"
-    print(f"\nlearned gap {gap(c_learned, c_opt):.2f} % (target ≤ {TARGET_GAP_PERCENT:g} %): {verdict}"
-          f"  (Γ* ≤ the optimum found, so the gap to the true Γ* is at least this; "
-          f"the bound is tight to ≈ {100 * precision / c_opt:.0e} %)")
+    print(
+        f"\nlearned gap {gap(c_learned, c_opt):.2f} % (target ≤ "
+        f"{TARGET_GAP_PERCENT:g} %): {verdict}"
+        f"  (Γ* ≤ the optimum found, so the gap to the true Γ* is at least this; "
+        f"the bound is tight to ≈ {100 * precision / c_opt:.0e} %)"
+    )
 
     # 4. diagnosis: the same steepest descent without noise, and learner variants
     updates = sum(1 for r in twin.reports if r.phase is Phase.BASE) - 1
     gain = config["gain"]
-    print(f"\n[4] diagnosis: exact steepest descent ū ← ū − K ∇Γ (K = {gain:g}, model gradient, "
-          f"every step from exact rest; the law's ideal) against the twin's {updates} updates")
+    print(
+        f"\n[4] diagnosis: exact steepest descent ū ← ū − K ∇Γ (K = {gain:g}, model gradient, "
+        f"every step from exact rest; the law's ideal) against the twin's {updates} updates"
+    )
     begin = time.perf_counter()
     u = np.zeros_like(u_learned)
     within: int | None = None
@@ -480,10 +594,12 @@ def main(argv: list[str] | None = None) -> int:
         if step >= updates and within is not None:
             break
         u = u - gain * config.rate_hz * grad  # L2 gradient = per-sample gradient × rate
-    print(f"    after {updates} steps Γ = {at_updates:.6f} (gap {gap(at_updates, c_opt):+.2f} %); "
-          f"within {TARGET_GAP_PERCENT:g} % after "
-          f"{within if within is not None else f'> {args.descent_steps}'} steps "
-          f"({time.perf_counter() - begin:.1f} s)")
+    print(
+        f"    after {updates} steps Γ = {at_updates:.6f} (gap {gap(at_updates, c_opt):+.2f} %); "
+        f"within {TARGET_GAP_PERCENT:g} % after "
+        f"{within if within is not None else f'> {args.descent_steps}'} steps "
+        f"({time.perf_counter() - begin:.1f} s)"
+    )
     if args.variants:
         print("    learner variants (twin, last period's input from exact rest):")
         print("\n| variant | periods | frozen at | Γ | gap | wall [s] |")
@@ -494,15 +610,26 @@ def main(argv: list[str] | None = None) -> int:
             u_last = run.inputs[run.reports[-1].period]
             cost, _ = project_cost(config, u_last)
             text = ", ".join(f"{k} = {v}" for k, v in overrides.items())
-            print(f"| {text} | {len(run.reports)} | {run.frozen_at if run.frozen_at else '—'} | "
-                  f"{cost:.6f} | {gap(cost, c_opt):+.2f} % | {time.perf_counter() - begin:.1f} |")
+            print(
+                f"| {text} | {len(run.reports)} | {run.frozen_at if run.frozen_at else '—'} | "
+                f"{cost:.6f} | {gap(cost, c_opt):+.2f} % | {time.perf_counter() - begin:.1f} |"
+            )
         print()
     path = args.out / "optimality_gap.png"
-    plot(config.times(), config, {f"learned (period {last.period}), Γ = {c_learned:.3f}": y_learned,
-                                  f"optimum ({best.label}), Γ = {c_opt:.3f}": y_opt}, path)
+    plot(
+        config.times(),
+        config,
+        {
+            f"learned (period {last.period}), Γ = {c_learned:.3f}": y_learned,
+            f"optimum ({best.label}), Γ = {c_opt:.3f}": y_opt,
+        },
+        path,
+    )
     print(f"plot: {path}")
-    print(f"total wall time {time.perf_counter() - started:.1f} s (load average now "
-          f"{'/'.join(f'{v:.2f}' for v in os.getloadavg())}, {os.cpu_count()} cores)")
+    print(
+        f"total wall time {time.perf_counter() - started:.1f} s (load average now "
+        f"{'/'.join(f'{v:.2f}' for v in os.getloadavg())}, {os.cpu_count()} cores)"
+    )
     return 0
 
 

@@ -24,8 +24,10 @@ class Meter:
         try:
             with open(f"/proc/{self.pid}/stat") as fh:
                 f = fh.read().rsplit(")", 1)[1].split()
-            waits = {s.parent.name: int(s.read_text().split()[1]) / 1e9
-                     for s in Path(f"/proc/{self.pid}/task").glob("*/schedstat")}
+            waits = {
+                s.parent.name: int(s.read_text().split()[1]) / 1e9
+                for s in Path(f"/proc/{self.pid}/task").glob("*/schedstat")
+            }
         except (OSError, IndexError, ValueError):
             return
         now, cpu = time.monotonic(), (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")

@@ -36,26 +36,32 @@ import sys
 import tempfile
 import threading
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import rclpy
-from ham_rc_msgs.msg import PeriodReport
+from proc_meter import Meter
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
+from ham_rc_msgs.msg import PeriodReport
 from ham_rc_msgs_py import names, qos
-from proc_meter import Meter
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
+import contextlib
+
+from ros_domain import reserve_domains
+
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, time_ns
 
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
-NODES = {"plant": "ham_rc_plant.node", "learner": "ham_rc_learner.nodes.learner",
-         "supervisor": "ham_rc_learner.nodes.supervisor"}
+NODES = {
+    "plant": "ham_rc_plant.node",
+    "learner": "ham_rc_learner.nodes.learner",
+    "supervisor": "ham_rc_learner.nodes.supervisor",
+}
 TARGET_HZ, RATE_TOL, TARGET_P99_MS = 1000.0, 1e-3, 1.5
 INCOMPLETE = re.compile(r"period (\d+) incomplete: (\d+)/(\d+) samples")
 VERDICT = {True: "PASS", False: "FAIL"}
@@ -71,8 +77,9 @@ class Probe:
         self.first = threading.Event()
         self.stop = threading.Event()
         self.node.create_subscription(JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES)
-        self.node.create_subscription(PeriodReport, names.PERIOD_REPORT, self._on_report,
-                                      qos.REPORTS)
+        self.node.create_subscription(
+            PeriodReport, names.PERIOD_REPORT, self._on_report, qos.REPORTS
+        )
         self.thread = threading.Thread(target=self._spin, name="probe", daemon=True)
         self.thread.start()
 
@@ -116,8 +123,14 @@ def machine_gaps(seconds: float = 5.0) -> list[float]:
     return gaps
 
 
-def start_nodes(env: dict[str, str], logs: Path, timing: Path, priority: int = 0,
-                bag: Path | None = None, config: Path = CONFIG) -> dict[str, subprocess.Popen]:
+def start_nodes(
+    env: dict[str, str],
+    logs: Path,
+    timing: Path,
+    priority: int = 0,
+    bag: Path | None = None,
+    config: Path = CONFIG,
+) -> dict[str, subprocess.Popen]:
     children = {}
     nodes = dict(NODES)
     if bag is not None:  # the recorder first, so that it hears every sample
@@ -129,8 +142,14 @@ def start_nodes(env: dict[str, str], logs: Path, timing: Path, priority: int = 0
         if name == "recorder":
             cmd += ["-p", f"bag_path:={bag}", "-p", f"config_path:={config}"]
         with (logs / f"{name}.log").open("wb") as log:
-            children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                              stdin=subprocess.DEVNULL, start_new_session=True)
+            children[name] = subprocess.Popen(
+                cmd,
+                env=env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+            )
         if name == "recorder":
             time.sleep(3.0)  # let it come up and subscribe before the plant starts
     return children
@@ -151,10 +170,8 @@ def stop_nodes(children: dict[str, subprocess.Popen], grace_s: float = 5.0) -> N
 
 def kill_group(p: subprocess.Popen, sig: int) -> None:
     if p.poll() is None:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(p.pid, sig)
-        except ProcessLookupError:
-            pass
 
 
 def first_dead(children: dict[str, subprocess.Popen]) -> str | None:
@@ -169,22 +186,42 @@ def sample_loss(stamps: list[int]) -> dict[str, int]:
     u = np.unique(n)
     step = np.diff(u)
     span = int(u[-1] - u[0] + 1)
-    return {"received": len(n), "span": span, "lost": span - len(u),
-            "gaps": int(np.sum(step > 1)), "largest": int(step.max() - 1) if len(step) else 0,
-            "dup": len(n) - len(u)}
+    return {
+        "received": len(n),
+        "span": span,
+        "lost": span - len(u),
+        "gaps": int(np.sum(step > 1)),
+        "largest": int(step.max() - 1) if len(step) else 0,
+        "dup": len(n) - len(u),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measured run (default 60)")
-    parser.add_argument("--priority", type=int, default=50,
-                        help="SCHED_FIFO priority of the plant's sample thread (0: normal)")
-    parser.add_argument("--no-recorder", action="store_true",
-                        help="run without the recorder (default: record a bag as well)")
-    parser.add_argument("--executor", choices=("events", "single", "multi"), default="events",
-                        help="HAM_RC_EXECUTOR of the nodes (default events)")
-    parser.add_argument("--config", type=Path, default=CONFIG,
-                        help="experiment config (default config/tracking.yaml)")
+    parser.add_argument(
+        "--priority",
+        type=int,
+        default=50,
+        help="SCHED_FIFO priority of the plant's sample thread (0: normal)",
+    )
+    parser.add_argument(
+        "--no-recorder",
+        action="store_true",
+        help="run without the recorder (default: record a bag as well)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("events", "single", "multi"),
+        default="events",
+        help="HAM_RC_EXECUTOR of the nodes (default events)",
+    )
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=CONFIG,
+        help="experiment config (default config/tracking.yaml)",
+    )
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
     (domain,) = reserve_domains()  # a domain no concurrent run holds
@@ -193,15 +230,21 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     env = dict(os.environ, HAM_RC_EXECUTOR=args.executor, PYTHONUNBUFFERED="1")
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    print(f"real-time benchmark  {now}  cores {os.cpu_count()}  python {platform.python_version()}"
-          f"  executor {args.executor}  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}")
-    print(f"config {args.config.name}, {args.seconds:g} s from the first sample; the probe "
-          f"subscriber (events executor, in this process) adds a fourth 1 kHz consumer's load")
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+    print(
+        f"real-time benchmark  {now}  cores {os.cpu_count()}  python {platform.python_version()}"
+        f"  executor {args.executor}  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}"
+    )
+    print(
+        f"config {args.config.name}, {args.seconds:g} s from the first sample; the probe "
+        f"subscriber (events executor, in this process) adds a fourth 1 kHz consumer's load"
+    )
 
     gaps = machine_gaps()
-    print(f"machine baseline: a plain busy loop saw {len(gaps)} stalls > 1 ms in 5 s "
-          f"({len(gaps) / 5:.1f}/s), longest {max(gaps, default=0.0):.1f} ms — a floor for any p99")
+    print(
+        f"machine baseline: a plain busy loop saw {len(gaps)} stalls > 1 ms in 5 s "
+        f"({len(gaps) / 5:.1f}/s), longest {max(gaps, default=0.0):.1f} ms — a floor for any p99"
+    )
 
     work = Path(tempfile.mkdtemp(prefix="ham_rc_rt_"))
     timing = work / "timing.json"
@@ -245,28 +288,41 @@ def main(argv: list[str] | None = None) -> int:
     incomplete = [(int(m[1]), int(m[2]), int(m[3])) for m in INCOMPLETE.finditer(log)]
     complete = sum(c is not None and math.isfinite(c) for c in probe.reports.values())
 
-    print(f"\n[1] plant timing (timing_report after its first 2 s, {stats['samples'] if stats else 0}"
-          " samples)")
+    print(
+        f"\n[1] plant timing (timing_report after its first 2 s, {stats['samples'] if stats else 0}"
+        " samples)"
+    )
     if whole is not None and whole is not stats:
-        print(f"    whole life incl. start-up: p99 {whole['p99_ms']:.3f} ms, max {whole['max_ms']:.3f}"
-              f" ms, late {whole['late']}")
+        print(
+            f"    whole life incl. start-up: p99 {whole['p99_ms']:.3f} ms, max "
+            f"{whole['max_ms']:.3f}"
+            f" ms, late {whole['late']}"
+        )
     rate_ok = p99_ok = False
     if stats is None:
         print("    no timing report written (plant did not shut down cleanly?)")
     else:
         rate_ok = abs(stats["mean_rate_hz"] / TARGET_HZ - 1) <= RATE_TOL
         p99_ok = stats["p99_ms"] <= TARGET_P99_MS
-        print(f"    mean rate {stats['mean_rate_hz']:.3f} Hz   target {TARGET_HZ:g} ± "
-              f"{100 * RATE_TOL:g} %: {VERDICT[rate_ok]}")
-        print(f"    interval p50 {stats['p50_ms']:.3f}  p99 {stats['p99_ms']:.3f}  max "
-              f"{stats['max_ms']:.3f} ms   target p99 <= {TARGET_P99_MS:g} ms: {VERDICT[p99_ok]}")
+        print(
+            f"    mean rate {stats['mean_rate_hz']:.3f} Hz   target {TARGET_HZ:g} ± "
+            f"{100 * RATE_TOL:g} %: {VERDICT[rate_ok]}"
+        )
+        print(
+            f"    interval p50 {stats['p50_ms']:.3f}  p99 {stats['p99_ms']:.3f}  max "
+            f"{stats['max_ms']:.3f} ms   target p99 <= {TARGET_P99_MS:g} ms: {VERDICT[p99_ok]}"
+        )
         print(f"    late samples (> 1 period after deadline) {stats['late']}")
     print("\n[2] samples at the consumers")
-    print(f"    probe: received {loss['received']} over indices spanning {loss['span']}; lost "
-          f"{loss['lost']} in {loss['gaps']} gaps (largest {loss['largest']}); "
-          f"duplicates {loss['dup']}")
-    print(f"    learner: {len(incomplete)} incomplete periods"
-          + "".join(f"; period {p}: {k}/{n}" for p, k, n in incomplete[:5]))
+    print(
+        f"    probe: received {loss['received']} over indices spanning {loss['span']}; lost "
+        f"{loss['lost']} in {loss['gaps']} gaps (largest {loss['largest']}); "
+        f"duplicates {loss['dup']}"
+    )
+    print(
+        f"    learner: {len(incomplete)} incomplete periods"
+        + "".join(f"; period {p}: {k}/{n}" for p, k, n in incomplete[:5])
+    )
     print(f"    supervisor: {len(probe.reports)} period reports, {complete} complete")
     bag_ok = True
     if not args.no_recorder:
@@ -276,31 +332,51 @@ def main(argv: list[str] | None = None) -> int:
 
             with open_bag(work / "bag") as reader:
                 conns = [c for c in reader.connections if c.topic == names.JOINT_STATES]
-                stamps = [int(np.frombuffer(raw[4:12], dtype=np.uint32) @ [1_000_000_000, 1])
-                          for _, _, raw in reader.messages(connections=conns)]
+                stamps = [
+                    int(np.frombuffer(raw[4:12], dtype=np.uint32) @ [1_000_000_000, 1])
+                    for _, _, raw in reader.messages(connections=conns)
+                ]
             bag_loss = sample_loss(sorted(stamps))
             bag_ok = bag_loss["lost"] == 0 and bag_loss["received"] > 0
-            print(f"    recorder bag: {bag_loss['received']} samples over indices spanning "
-                  f"{bag_loss['span']}; lost {bag_loss['lost']} in {bag_loss['gaps']} gaps")
+            print(
+                f"    recorder bag: {bag_loss['received']} samples over indices spanning "
+                f"{bag_loss['span']}; lost {bag_loss['lost']} in {bag_loss['gaps']} gaps"
+            )
         except (BagError, OSError) as exc:
             print(f"    recorder bag: unreadable ({exc})")
-    print(f"\n[3] CPU over {wall:.1f} s, % of one core (of {os.cpu_count()} cores); runq: runnable "
-          f"but waiting for a CPU (load {os.getloadavg()[0]:.2f} at the end)")
+    print(
+        f"\n[3] CPU over {wall:.1f} s, % of one core (of {os.cpu_count()} cores); runq: runnable "
+        f"but waiting for a CPU (load {os.getloadavg()[0]:.2f} at the end)"
+    )
     print(f"    {'process':<15} {'CPU %':>7} {'runq %':>7}")
     total = (sum(c for c, _ in cpu.values()), sum(w for _, w in cpu.values()))
     for name, (share, wait) in [*cpu.items(), ("total", total)]:
         print(f"    {name:<15} {share:>7.1f} {wait:>7.1f}")
     lost_ok = loss["lost"] == 0 and not incomplete and loss["received"] > 0 and bag_ok
-    print(f"\nzero lost {VERDICT[lost_ok]}  rate {VERDICT[rate_ok]}  p99 {VERDICT[p99_ok]}  "
-          f"=> {VERDICT[lost_ok and rate_ok and p99_ok]}   (logs in {work})")
+    print(
+        f"\nzero lost {VERDICT[lost_ok]}  rate {VERDICT[rate_ok]}  p99 {VERDICT[p99_ok]}  "
+        f"=> {VERDICT[lost_ok and rate_ok and p99_ok]}   (logs in {work})"
+    )
     if args.json is not None:
-        args.json.write_text(json.dumps({
-            "config": str(args.config), "date": now, "load_end": os.getloadavg()[0],
-            "machine_stalls_per_s": len(gaps) / 5,
-            "machine_longest_stall_ms": max(gaps, default=0.0),
-            "timing": stats, "lost": loss["lost"], "incomplete": len(incomplete),
-            "bag_ok": bag_ok, "cpu": {n: list(v) for n, v in cpu.items()}, "wall_s": wall,
-        }, indent=2) + "\n")
+        args.json.write_text(
+            json.dumps(
+                {
+                    "config": str(args.config),
+                    "date": now,
+                    "load_end": os.getloadavg()[0],
+                    "machine_stalls_per_s": len(gaps) / 5,
+                    "machine_longest_stall_ms": max(gaps, default=0.0),
+                    "timing": stats,
+                    "lost": loss["lost"],
+                    "incomplete": len(incomplete),
+                    "bag_ok": bag_ok,
+                    "cpu": {n: list(v) for n, v in cpu.items()},
+                    "wall_s": wall,
+                },
+                indent=2,
+            )
+            + "\n"
+        )
     return 0
 
 

@@ -2,8 +2,8 @@
 
 For each executor (``HAM_RC_EXECUTOR`` = events, single, multi) runs
 ``ham-rc run config/tracking.yaml --sim-time`` with ``supervisor:max_periods:=N`` (``--periods``,
-default 12) in an isolated DDS domain (``ROS_DOMAIN_ID`` reserved by a file lock, localhost discovery), and
-reports:
+default 12) in an isolated DDS domain (``ROS_DOMAIN_ID`` reserved by a file lock, localhost
+discovery), and reports:
 
 1. the real-time factor RTF = simulated s / wall s, where simulated s = t0 of the last report +
    period_s + its excess time (periods.csv), and wall s is either ``summary.json``'s
@@ -32,23 +32,29 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import yaml
-
-from ham_rc_learner.core.config import load_config
 from proc_meter import Meter
 
+from ham_rc_learner.core.config import load_config
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-from ros_domain import reserve_domains  # noqa: E402 - test/ is not a package
+import contextlib
+
+from ros_domain import reserve_domains
+
 from ham_rc_learner.core.procedure import PeriodReport
 from ham_rc_learner.core.results import read_periods_csv
 
 CONFIG = Path(__file__).resolve().parent.parent / "config" / "tracking.yaml"
 HAM_RC = str(Path(sys.executable).parent / "ham-rc")
-MODULES = {"ham_rc_plant.node": "plant", "ham_rc_learner.nodes.learner": "learner",
-           "ham_rc_learner.nodes.supervisor": "supervisor"}
+MODULES = {
+    "ham_rc_plant.node": "plant",
+    "ham_rc_learner.nodes.learner": "learner",
+    "ham_rc_learner.nodes.supervisor": "supervisor",
+}
 PROCESSES = ("ham-rc", "plant", "learner", "supervisor")
 TARGET_RTF = 5.0
 
@@ -77,32 +83,43 @@ def node_children(pid: int) -> dict[int, str]:
 
 
 def kill_group(pid: int, sig: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(pid, sig)
-    except ProcessLookupError:
-        pass
 
 
-def run_distributed(executor: str, periods: int, out: Path, env: dict[str, str],
-                    timeout_s: float) -> Run:
+def run_distributed(
+    executor: str, periods: int, out: Path, env: dict[str, str], timeout_s: float
+) -> Run:
     """Run ``ham-rc run --sim-time`` once, sampling the CPU time of it and its nodes."""
-    cmd = [HAM_RC, "run", str(CONFIG), "--out", str(out), "--sim-time", "--quiet",
-           "--ros-arg=-p", f"--ros-arg=supervisor:max_periods:={periods}"]
+    cmd = [
+        HAM_RC,
+        "run",
+        str(CONFIG),
+        "--out",
+        str(out),
+        "--sim-time",
+        "--quiet",
+        "--ros-arg=-p",
+        f"--ros-arg=supervisor:max_periods:={periods}",
+    ]
     run = Run(executor)
     names: dict[int, str] = {}
     meters: dict[int, Meter] = {}
     started = time.monotonic()
     with (out.parent / f"{out.name}.stdout").open("wb") as log:
-        proc = subprocess.Popen(cmd, env=dict(env, HAM_RC_EXECUTOR=executor), stdout=log,
-                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True)
+        proc = subprocess.Popen(
+            cmd,
+            env=dict(env, HAM_RC_EXECUTOR=executor),
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
     names[proc.pid] = "ham-rc"
     try:
         while proc.poll() is None and time.monotonic() - started < timeout_s:
-            try:
+            with contextlib.suppress(OSError, ValueError):
                 names.update(node_children(proc.pid))
-            except (OSError, ValueError):
-                pass
             steady = (out / "periods.csv").exists()  # from the first report on
             for pid in names:
                 meters.setdefault(pid, Meter(pid)).read(steady)
@@ -127,8 +144,9 @@ def run_distributed(executor: str, periods: int, out: Path, env: dict[str, str],
         run.reports = read_periods_csv(out / "periods.csv")
     learner_log = out / "logs" / "learner.log"
     if learner_log.exists():
-        run.incomplete = sum("incomplete" in line for line in
-                             learner_log.read_text(errors="replace").splitlines())
+        run.incomplete = sum(
+            "incomplete" in line for line in learner_log.read_text(errors="replace").splitlines()
+        )
     return run
 
 
@@ -138,13 +156,16 @@ def run_twin(periods: int, work: Path) -> list[PeriodReport]:
     data.setdefault("supervisor", {}).setdefault("ros__parameters", {})["max_periods"] = periods
     config = work / f"tracking_{periods}.yaml"
     config.write_text(yaml.safe_dump(data, sort_keys=False))
-    subprocess.run([HAM_RC, "simulate", str(config), "--out", str(work / "twin"), "--quiet"],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [HAM_RC, "simulate", str(config), "--out", str(work / "twin"), "--quiet"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     return read_periods_csv(work / "twin" / "periods.csv")
 
 
 def max_rel_diff(a: list[PeriodReport], b: list[PeriodReport]) -> float:
-    pairs = list(zip(a, b))
+    pairs = list(zip(a, b, strict=False))  # the common periods
     if not pairs:
         return float("nan")
     return max(abs(x.cost - y.cost) / max(abs(y.cost), 1e-300) for x, y in pairs)
@@ -152,34 +173,56 @@ def max_rel_diff(a: list[PeriodReport], b: list[PeriodReport]) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--periods", type=int, default=12, metavar="N",
-                        help="supervisor:max_periods of each run (default 12)")
-    parser.add_argument("--executors", default="events,single,multi",
-                        help="comma-separated HAM_RC_EXECUTOR values (default all three)")
-    parser.add_argument("--timeout", type=float, default=None,
-                        help="give up on a run after this many s (default 60 + 20 s per period)")
+    parser.add_argument(
+        "--periods",
+        type=int,
+        default=12,
+        metavar="N",
+        help="supervisor:max_periods of each run (default 12)",
+    )
+    parser.add_argument(
+        "--executors",
+        default="events,single,multi",
+        help="comma-separated HAM_RC_EXECUTOR values (default all three)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        help="give up on a run after this many s (default 60 + 20 s per period)",
+    )
     args = parser.parse_args(argv)
     executors = [e.strip() for e in args.executors.split(",") if e.strip()]
     timeout_s = args.timeout or 60.0 + 20.0 * args.periods
     (domain,) = reserve_domains()  # a domain no concurrent run holds
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")}
-    env.update(ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               RMW_IMPLEMENTATION=env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"))
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS")
+    }
+    env.update(
+        ROS_DOMAIN_ID=str(domain),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        RMW_IMPLEMENTATION=env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp"),
+    )
     period_s = load_config(CONFIG).period_s
-    now = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    print(f"sim-time benchmark  {now}  cores {os.cpu_count()}  python {platform.python_version()}"
-          f"  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}")
+    now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+    print(
+        f"sim-time benchmark  {now}  cores {os.cpu_count()}  python {platform.python_version()}"
+        f"  ROS_DOMAIN_ID {domain}  load {os.getloadavg()[0]:.2f}"
+    )
     print(f"config {CONFIG.name}, max_periods {args.periods}, executors {', '.join(executors)}")
 
     work = Path(tempfile.mkdtemp(prefix="ham_rc_sim_"))
     twin = run_twin(args.periods, work)
     runs = [run_distributed(e, args.periods, work / e, env, timeout_s) for e in executors]
 
-    print(f"\n[1] RTF, loss and twin equality (twin: {len(twin)} periods; target RTF >= "
-          f"{TARGET_RTF:g}x on summary wall time)")
-    print(f"    {'executor':<8} {'sim s':>7} {'wall s':>7} {'RTF':>6} {'own s':>7} {'RTF':>6} "
-          f"{'periods':>7} {'incompl':>7} {'max rel diff':>12} {'twin':>9}  verdict")
+    print(
+        f"\n[1] RTF, loss and twin equality (twin: {len(twin)} periods; target RTF >= "
+        f"{TARGET_RTF:g}x on summary wall time)"
+    )
+    print(
+        f"    {'executor':<8} {'sim s':>7} {'wall s':>7} {'RTF':>6} {'own s':>7} {'RTF':>6} "
+        f"{'periods':>7} {'incompl':>7} {'max rel diff':>12} {'twin':>9}  verdict"
+    )
     for r in runs:
         sim = r.reports[-1].t0_s + period_s + r.reports[-1].excess_time_s if r.reports else 0.0
         rtf = sim / r.summary_wall_s if r.summary_wall_s else 0.0
@@ -188,27 +231,40 @@ def main(argv: list[str] | None = None) -> int:
         identical = r.reports == twin
         ok = rtf >= TARGET_RTF and lossless and identical
         wall = f"{r.summary_wall_s:7.2f}" if r.summary_wall_s is not None else f"{'-':>7}"
-        print(f"    {r.executor:<8} {sim:>7.1f} {wall} {rtf:>5.2f}x {r.own_wall_s:>7.2f} "
-              f"{sim / r.own_wall_s:>5.2f}x {len(r.reports):>7d} {r.incomplete:>7d} "
-              f"{max_rel_diff(r.reports, twin):>12.3g} {'identical' if identical else 'DIFFERS':>9}"
-              f"  {'PASS' if ok else 'FAIL'}"
-              + ("" if lossless else f" (loss: exit {r.status}, all periods {present})"))
+        print(
+            f"    {r.executor:<8} {sim:>7.1f} {wall} {rtf:>5.2f}x {r.own_wall_s:>7.2f} "
+            f"{sim / r.own_wall_s:>5.2f}x {len(r.reports):>7d} {r.incomplete:>7d} "
+            f"{max_rel_diff(r.reports, twin):>12.3g} {'identical' if identical else 'DIFFERS':>9}"
+            f"  {'PASS' if ok else 'FAIL'}"
+            + ("" if lossless else f" (loss: exit {r.status}, all periods {present})")
+        )
 
-    print("\n[2] CPU % / run-queue wait % (runnable, no CPU free) of one core, from the first "
-          f"report to the end (of {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} now)")
-    print(f"    {'executor':<8} " + " ".join(f"{p:>11}" for p in (*PROCESSES, "total"))
-          + "  bound by")
+    print(
+        "\n[2] CPU % / run-queue wait % (runnable, no CPU free) of one core, from the first "
+        f"report to the end (of {os.cpu_count()} cores; load {os.getloadavg()[0]:.2f} now)"
+    )
+    print(
+        f"    {'executor':<8} " + " ".join(f"{p:>11}" for p in (*PROCESSES, "total")) + "  bound by"
+    )
     for r in runs:
         cpu = {p: c for p, (c, _) in r.cpu.items()}
         top = max(cpu, key=cpu.get) if cpu else "-"
         total, wait = sum(cpu.values()), sum(w for _, w in r.cpu.values())
-        bound = (f"{top}: one core busy" if cpu.get(top, 0.0) >= 85.0
-                 else "all cores busy" if total >= 85.0 * (os.cpu_count() or 1)
-                 else "CPU contention (waiting for a core)" if wait >= 0.5 * total
-                 else "latency of the sample/ack and plan round trips, not CPU")
+        bound = (
+            f"{top}: one core busy"
+            if cpu.get(top, 0.0) >= 85.0
+            else "all cores busy"
+            if total >= 85.0 * (os.cpu_count() or 1)
+            else "CPU contention (waiting for a core)"
+            if wait >= 0.5 * total
+            else "latency of the sample/ack and plan round trips, not CPU"
+        )
         cells = [f"{r.cpu[p][0]:.1f}/{r.cpu[p][1]:.1f}" if p in r.cpu else "-" for p in PROCESSES]
-        print(f"    {r.executor:<8} " + " ".join(f"{c:>11}" for c in cells)
-              + f" {f'{total:.1f}/{wait:.1f}':>11}  {bound}")
+        print(
+            f"    {r.executor:<8} "
+            + " ".join(f"{c:>11}" for c in cells)
+            + f" {f'{total:.1f}/{wait:.1f}':>11}  {bound}"
+        )
     print(f"\noutputs in {work}")
     return 0
 

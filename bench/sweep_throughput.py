@@ -56,19 +56,49 @@ def dask_cluster(workers: int) -> Iterator[str]:
         procs: list[subprocess.Popen] = []
         log = (Path(tmp) / "dask.log").open("w")
         try:
-            procs.append(subprocess.Popen(
-                [str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                 "--scheduler-file", str(info)],
-                stdout=log, stderr=subprocess.STDOUT, start_new_session=True))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(DASK),
+                        "scheduler",
+                        "--host",
+                        "127.0.0.1",
+                        "--port",
+                        "0",
+                        "--no-dashboard",
+                        "--scheduler-file",
+                        str(info),
+                    ],
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )
+            )
             deadline = time.monotonic() + 60
             while not (info.exists() and "address" in info.read_text()):
                 if time.monotonic() > deadline:
                     raise RuntimeError("dask scheduler did not start")
                 time.sleep(0.1)
-            procs.append(subprocess.Popen(
-                [str(DASK), "worker", "--scheduler-file", str(info), "--nworkers", str(workers),
-                 "--nthreads", "1", "--no-dashboard", "--local-directory", tmp],
-                stdout=log, stderr=subprocess.STDOUT, start_new_session=True))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        str(DASK),
+                        "worker",
+                        "--scheduler-file",
+                        str(info),
+                        "--nworkers",
+                        str(workers),
+                        "--nthreads",
+                        "1",
+                        "--no-dashboard",
+                        "--local-directory",
+                        tmp,
+                    ],
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )
+            )
             yield json.loads(info.read_text())["address"]
         finally:
             for proc in reversed(procs):
@@ -97,17 +127,23 @@ def measure(func: Callable[[Any], Any], points: list, executor: Executor | None)
     if failed:
         raise RuntimeError(f"a point failed: {failed[0]}")
     own = sum(o.wall_s for o in outcomes)
-    return {"wall": wall, "per_min": 60 * len(points) / wall,
-            "overhead_ms": 1000 * (wall - own) / len(points),
-            "finals": [o.value.summary()["final_cost"] if func is run_twin_point else None
-                       for o in outcomes]}
+    return {
+        "wall": wall,
+        "per_min": 60 * len(points) / wall,
+        "overhead_ms": 1000 * (wall - own) / len(points),
+        "finals": [
+            o.value.summary()["final_cost"] if func is run_twin_point else None for o in outcomes
+        ],
+    }
 
 
 def header() -> str:
     now = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     load = "/".join(f"{v:.2f}" for v in os.getloadavg())
-    return (f"sweep throughput benchmark  {now}  {platform.machine()}  cores {os.cpu_count()}  "
-            f"load {load}  python {platform.python_version()}")
+    return (
+        f"sweep throughput benchmark  {now}  {platform.machine()}  cores {os.cpu_count()}  "
+        f"load {load}  python {platform.python_version()}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,12 +153,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds (3)")
     args = parser.parse_args(argv)
     gains = ",".join(str(2000 + 500 * i) for i in range(args.points))
-    sweep = plan_sweep(CONFIG, [f"supervisor:gain={gains}"],
-                       [f"supervisor:max_periods={args.periods}"])
+    sweep = plan_sweep(
+        CONFIG, [f"supervisor:gain={gains}"], [f"supervisor:max_periods={args.periods}"]
+    )
     points = list(sweep.points)
     print(header())
-    print(f"{len(points)} points of {CONFIG.name}, {args.periods} periods each, "
-          f"{args.rounds} rounds\n")
+    print(
+        f"{len(points)} points of {CONFIG.name}, {args.periods} periods each, "
+        f"{args.rounds} rounds\n"
+    )
     results: dict[str, list[dict]] = {}
     noop: dict[str, list[dict]] = {}
     with ExitStack() as stack:
@@ -152,15 +191,23 @@ def main(argv: list[str] | None = None) -> int:
     for name in results:
         serial = not name.endswith(" 2")  # overhead = wall − Σ point walls only if one at a time
         overhead = f"{med(name, 'overhead_ms'):.1f}" if serial else "—"
-        print(f"| {name} | {med(name, 'per_min'):.1f} | {overhead} | "
-              f"{1000 * med(name, 'wall', noop) / len(points):.1f} |")
-    ratios = [b["per_min"] / a["per_min"] for a, b in zip(results["local 1"], results["local 2"],
-                                                          strict=True)]
-    print(f"\nratio local 2 / local 1: {statistics.median(ratios):.2f} "
-          f"(rounds: {', '.join(f'{r:.2f}' for r in ratios)}; at most 2 on 2 free cores)")
+        print(
+            f"| {name} | {med(name, 'per_min'):.1f} | {overhead} | "
+            f"{1000 * med(name, 'wall', noop) / len(points):.1f} |"
+        )
+    ratios = [
+        b["per_min"] / a["per_min"]
+        for a, b in zip(results["local 1"], results["local 2"], strict=True)
+    ]
+    print(
+        f"\nratio local 2 / local 1: {statistics.median(ratios):.2f} "
+        f"(rounds: {', '.join(f'{r:.2f}' for r in ratios)}; at most 2 on 2 free cores)"
+    )
     extra = med("dask 1", "overhead_ms") - med("local 1", "overhead_ms")
-    print(f"Dask overhead per point against local (1 worker each): {extra:+.1f} ms "
-          f"(points take {1000 * med('in-process', 'wall') / len(points):.0f} ms each in-process)")
+    print(
+        f"Dask overhead per point against local (1 worker each): {extra:+.1f} ms "
+        f"(points take {1000 * med('in-process', 'wall') / len(points):.0f} ms each in-process)"
+    )
     print(f"final costs the same on every executor, bit for bit: {same}")
     print(f"load average after: {load_after}")
     return 0 if same else 1

@@ -55,13 +55,24 @@ from ham_rc_msgs_py.params import merge_sections, parse_parameter_text
 from ham_rc_plant.factory import player_from_parameters
 from ham_rc_plant.player import Command
 
-__all__ = ["DEFINITIONS", "STORE", "TwinRun", "add_connection", "twin_run", "write_bag", "to_rosbags", "joint_state",
-           "config_text", "REAL_TIME_EPOCH_NS"]
+__all__ = [
+    "DEFINITIONS",
+    "REAL_TIME_EPOCH_NS",
+    "STORE",
+    "TwinRun",
+    "add_connection",
+    "config_text",
+    "joint_state",
+    "to_rosbags",
+    "twin_run",
+    "write_bag",
+]
 
 JAZZY = get_typestore(Stores.ROS2_JAZZY)
 #: msgtype -> (full message definition, RIHS01) of the ham_rc_msgs types, as the recorder has them
-DEFINITIONS = {t: msgdef_from_share(t) for t in sorted(set(bag.TOPIC_TYPES.values()))
-               if t not in JAZZY.types}
+DEFINITIONS = {
+    t: msgdef_from_share(t) for t in sorted(set(bag.TOPIC_TYPES.values())) if t not in JAZZY.types
+}
 STORE = get_typestore(Stores.ROS2_JAZZY)
 for _msgtype, (_msgdef, _) in DEFINITIONS.items():
     STORE.register(get_types_from_msg(_msgdef, _msgtype))
@@ -138,21 +149,31 @@ def _replay_procedure(config: ExperimentConfig, result: ExperimentResult):
         else:
             continue
         current = procedure.current.period if procedure.current else 0
-        states.append((last_sample, {"state": state, "period": current,
-                                     "frozen_at": procedure.frozen_at, "detail": detail}))
+        states.append(
+            (
+                last_sample,
+                {
+                    "state": state,
+                    "period": current,
+                    "frozen_at": procedure.frozen_at,
+                    "detail": detail,
+                },
+            )
+        )
     assert procedure.frozen_at == result.frozen_at
     return plans, states
 
 
-def _replay_plant(config: ExperimentConfig, result: ExperimentResult,
-                  plans: dict[int, PeriodPlan]):
+def _replay_plant(config: ExperimentConfig, result: ExperimentResult, plans: dict[int, PeriodPlan]):
     """Every sample and plant event, from the plant node's logic playing the twin's inputs."""
     player = player_from_parameters(config.values, config.n_samples)
     for period, u in result.inputs.items():
         assert player.offer(Command(period, plans[period].error_bound, u)), player.outbox
     samples, events, starts = [], [], {}
-    limit = sum(config.n_samples + round(r.excess_time_s * config.rate_hz) + 1
-                for r in result.reports) + 10
+    limit = (
+        sum(config.n_samples + round(r.excess_time_s * config.rate_hz) + 1 for r in result.reports)
+        + 10
+    )
     for _ in range(limit):
         due = player.tick(wait_for_command=True)  # sim time: waits at the end of a rest
         for kind, fields in player.outbox:
@@ -175,7 +196,7 @@ def _check_against_twin(run: TwinRun) -> None:
     assert not [e for e in run.events if e[1] not in ("period_started", "rest_ended")]
     for r in run.result.reports:
         start = run.starts[r.period]
-        assert np.array_equal(positions[start:start + n], run.result.outputs[r.period])
+        assert np.array_equal(positions[start : start + n], run.result.outputs[r.period])
         rest = rests[r.period]
         assert start / rate == r.t0_s
         assert rest["ready_sample"] / rate - rest["end_sample"] / rate == r.excess_time_s
@@ -192,7 +213,11 @@ def to_rosbags(msg: Any) -> Any:
         value = getattr(msg, name)
         if hasattr(value, "get_fields_and_field_types"):
             value = to_rosbags(value)
-        elif isinstance(value, (list, tuple)) and value and hasattr(value[0], "get_fields_and_field_types"):
+        elif (
+            isinstance(value, (list, tuple))
+            and value
+            and hasattr(value[0], "get_fields_and_field_types")
+        ):
             value = [to_rosbags(v) for v in value]
         elif isinstance(value, (array.array, np.ndarray)):
             value = np.asarray(value, dtype=np.float64 if "double" in kind else None)
@@ -207,9 +232,11 @@ def joint_state(stamp_ns: int, joint_names: list[str], sample: Any) -> Any:
     t = STORE.types
     return t["sensor_msgs/msg/JointState"](
         header=t["std_msgs/msg/Header"](
-            stamp=t["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000,
-                                                   nanosec=stamp_ns % 1_000_000_000),
-            frame_id=""),
+            stamp=t["builtin_interfaces/msg/Time"](
+                sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000
+            ),
+            frame_id="",
+        ),
         name=list(joint_names),
         position=np.array(sample.position, dtype=np.float64),
         velocity=np.array(sample.velocity, dtype=np.float64),
@@ -267,40 +294,93 @@ def write_bag(
 
     for sample, fields in run.states:
         emit(at(sample, 25), names.SUPERVISOR_STATE, _record("state", fields))
-    ParameterEvent = STORE.types["rcl_interfaces/msg/ParameterEvent"]
-    Time = STORE.types["builtin_interfaces/msg/Time"]
-    emit(at(0), "/parameter_events", ParameterEvent(
-        stamp=Time(sec=epoch // 1_000_000_000, nanosec=epoch % 1_000_000_000),
-        node="/supervisor", new_parameters=[], changed_parameters=[], deleted_parameters=[]))
+    parameter_event = STORE.types["rcl_interfaces/msg/ParameterEvent"]
+    time_msg = STORE.types["builtin_interfaces/msg/Time"]
+    emit(
+        at(0),
+        "/parameter_events",
+        parameter_event(
+            stamp=time_msg(sec=epoch // 1_000_000_000, nanosec=epoch % 1_000_000_000),
+            node="/supervisor",
+            new_parameters=[],
+            changed_parameters=[],
+            deleted_parameters=[],
+        ),
+    )
 
     def send_plan(period: int, t: int) -> None:
         plan = run.plans[period]
-        emit(t, names.PLAN, _record("plan", {
-            "period": plan.period, "phase": plan.phase, "action": plan.action,
-            "base": plan.base, "perturbed": plan.perturbed, "gain": plan.gain,
-            "epsilon": plan.epsilon, "error_bound": plan.error_bound}))
-        emit(t + 5, names.FEEDFORWARD, to_rosbags(feedforward_to_msg(Feedforward(
-            period, plan.error_bound, plan.phase.value, run.result.inputs[period],
-            tuple(config["joint_names"]), rate, t + 5))))
+        emit(
+            t,
+            names.PLAN,
+            _record(
+                "plan",
+                {
+                    "period": plan.period,
+                    "phase": plan.phase,
+                    "action": plan.action,
+                    "base": plan.base,
+                    "perturbed": plan.perturbed,
+                    "gain": plan.gain,
+                    "epsilon": plan.epsilon,
+                    "error_bound": plan.error_bound,
+                },
+            ),
+        )
+        emit(
+            t + 5,
+            names.FEEDFORWARD,
+            to_rosbags(
+                feedforward_to_msg(
+                    Feedforward(
+                        period,
+                        plan.error_bound,
+                        plan.phase.value,
+                        run.result.inputs[period],
+                        tuple(config["joint_names"]),
+                        rate,
+                        t + 5,
+                    )
+                )
+            ),
+        )
 
     send_plan(1, at(0))
     costs = {r.period: r.cost for r in run.result.reports}
     total = config["max_periods"]
     events = sorted([*run.events, *extra_events], key=lambda e: e[0])
-    for sample_n, kind, fields in events:
+    for sample_n, kind, given in events:
+        fields = given
         if kind in ("period_started", "rest_ended"):  # as the plant node adds them
-            fields = dict(fields, epoch_ns=epoch, rate_hz=rate)
+            fields = dict(given, epoch_ns=epoch, rate_hz=rate)
         emit(at(sample_n), names.PLANT_EVENTS, _record(kind, fields))
         if kind == "rest_ended":
             r = next(r for r in run.result.reports if r.period == fields["period"])
             cost = (report_costs or {}).get(r.period, r.cost)
-            emit(at(sample_n, 50), names.PERIOD_REPORT, _record("report", {
-                "period": r.period, "phase": r.phase, "cost": cost,
-                "excess_time_s": r.excess_time_s, "t0_s": r.t0_s, "max_periods": total}))
+            emit(
+                at(sample_n, 50),
+                names.PERIOD_REPORT,
+                _record(
+                    "report",
+                    {
+                        "period": r.period,
+                        "phase": r.phase,
+                        "cost": cost,
+                        "excess_time_s": r.excess_time_s,
+                        "t0_s": r.t0_s,
+                        "max_periods": total,
+                    },
+                ),
+            )
     for period, start in run.starts.items():
         last = start + n - 1  # the learner's buffer completes with this sample
-        emit(at(last, 10), names.PERIOD_RESULT, _record("result", {
-            "period": period, "cost": costs[period], "complete": True, "samples": n}))
+        emit(
+            at(last, 10),
+            names.PERIOD_RESULT,
+            _record(
+                "result", {"period": period, "cost": costs[period], "complete": True, "samples": n}
+            ),
+        )
         if period + 1 in run.plans:
             send_plan(period + 1, at(last, 20))
     joint_names = list(config["joint_names"])
@@ -309,8 +389,13 @@ def write_bag(
             continue
         stamp = at(sample.index)
         if sim_time and sample.index % 10 == 0:
-            emit(stamp, names.CLOCK, STORE.types["rosgraph_msgs/msg/Clock"](
-                clock=Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)))
+            emit(
+                stamp,
+                names.CLOCK,
+                STORE.types["rosgraph_msgs/msg/Clock"](
+                    clock=time_msg(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)
+                ),
+            )
         emit(stamp + 1, names.JOINT_STATES, joint_state(stamp, joint_names, sample))
 
     if end_at_sample is not None:
@@ -319,8 +404,9 @@ def write_bag(
     plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
     with Writer(path, version=9, storage_plugin=plugin) as writer:
         if custom_data:
-            writer.set_custom_data("ham_rc.config_yaml", run.text if config_yaml is None
-                                   else config_yaml)
+            writer.set_custom_data(
+                "ham_rc.config_yaml", run.text if config_yaml is None else config_yaml
+            )
             writer.set_custom_data("ham_rc.sim_time", "true" if sim_time else "false")
         connections = {
             topic: add_connection(writer, topic, msgtype)

@@ -16,6 +16,7 @@ SIGINT, then SIGKILL after a grace period, so no test leaves processes behind
 (and PR_SET_PDEATHSIG kills a direct child should pytest itself be killed).
 ``start_process``/``stop_process_group`` do the same outside a fixture.
 """
+
 import ctypes
 import os
 import signal
@@ -27,8 +28,7 @@ import pytest
 from ros_domain import reserve_domains
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = (os.environ.get('HAM_RC_TEST_DOMAIN_ID')
-                               or str(reserve_domains()[0]))
+os.environ['ROS_DOMAIN_ID'] = os.environ.get('HAM_RC_TEST_DOMAIN_ID') or str(reserve_domains()[0])
 os.environ['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
 for _var in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS'):  # would widen or warn
     os.environ.pop(_var, None)
@@ -83,8 +83,14 @@ def stop_process_group(proc, grace=10.0):
 def start_process(cmd, env, **kwargs):
     """Popen ``cmd`` in a new session/process group (stdin from /dev/null)."""
     kwargs.setdefault('stdin', subprocess.DEVNULL)
-    return subprocess.Popen(cmd, env=env, start_new_session=True,
-                            preexec_fn=_die_with_parent, **kwargs)
+    return subprocess.Popen(
+        cmd,
+        env=env,
+        start_new_session=True,
+        # PR_SET_PDEATHSIG can only be set in the child; _die_with_parent makes one syscall.
+        preexec_fn=_die_with_parent,  # noqa: PLW1509
+        **kwargs,
+    )
 
 
 @pytest.fixture

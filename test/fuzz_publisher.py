@@ -18,6 +18,7 @@ starts (after the plant's first event: see test_fuzz.py), however slowly this pr
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import sys
@@ -64,17 +65,36 @@ def joint_states(joints: list[str], rate_hz: float) -> st.SearchStrategy[Any]:
         return msg
 
     return st.builds(
-        build, st.integers(0, 10**6),
+        build,
+        st.integers(0, 10**6),
         st.lists(st.floats(-3, 3), min_size=len(joints), max_size=len(joints)),
-        st.sampled_from(["missing joint", "unknown joint", "joint twice", "length",
-                         "non-finite", "off the grid", "nanosec", "before the epoch"]),
-        BAD_FLOATS, st.integers(2_000, 400_000))
+        st.sampled_from(
+            [
+                "missing joint",
+                "unknown joint",
+                "joint twice",
+                "length",
+                "non-finite",
+                "off the grid",
+                "nanosec",
+                "before the epoch",
+            ]
+        ),
+        BAD_FLOATS,
+        st.integers(2_000, 400_000),
+    )
 
 
 def feedforwards(joints: list[str], n_samples: int, rate_hz: float) -> st.SearchStrategy[Any]:
     def build(period: int, defect: str, bad: float, code: int) -> Feedforward:
-        msg = Feedforward(period=period, phase=Feedforward.PHASE_BASE, error_bound=0.02,
-                          joint_names=list(joints), n_samples=n_samples, rate_hz=rate_hz)
+        msg = Feedforward(
+            period=period,
+            phase=Feedforward.PHASE_BASE,
+            error_bound=0.02,
+            joint_names=list(joints),
+            n_samples=n_samples,
+            rate_hz=rate_hz,
+        )
         effort = [0.0] * (n_samples * len(joints))
         if defect == "effort size":
             effort = effort[:-1]
@@ -95,10 +115,24 @@ def feedforwards(joints: list[str], n_samples: int, rate_hz: float) -> st.Search
         msg.effort = effort
         return msg
 
-    return st.builds(build, st.integers(1, 200),
-                     st.sampled_from(["effort size", "non-finite", "phase", "period 0", "bound",
-                                      "joints", "n_samples", "rate"]),
-                     BAD_FLOATS, st.integers(0, 10**6))
+    return st.builds(
+        build,
+        st.integers(1, 200),
+        st.sampled_from(
+            [
+                "effort size",
+                "non-finite",
+                "phase",
+                "period 0",
+                "bound",
+                "joints",
+                "n_samples",
+                "rate",
+            ]
+        ),
+        BAD_FLOATS,
+        st.integers(0, 10**6),
+    )
 
 
 def plant_events(n_samples: int, rate_hz: float) -> st.SearchStrategy[Any]:
@@ -129,19 +163,40 @@ def plant_events(n_samples: int, rate_hz: float) -> st.SearchStrategy[Any]:
             msg = PlantEvent(kind=PlantEvent.INPUT_REFUSED, period=0, reason="refused")
         return msg
 
-    return st.builds(build, st.integers(1, 200), st.integers(0, 10**6),
-                     st.sampled_from([PlantEvent.PERIOD_STARTED, PlantEvent.REST_ENDED]),
-                     st.sampled_from(["kind", "rate", "epoch", "unused field", "order",
-                                      "period 0", "n_samples", "watchdog with a rate",
-                                      "refusal of period 0"]),
-                     BAD_FLOATS, st.integers(0, 10**6))
+    return st.builds(
+        build,
+        st.integers(1, 200),
+        st.integers(0, 10**6),
+        st.sampled_from([PlantEvent.PERIOD_STARTED, PlantEvent.REST_ENDED]),
+        st.sampled_from(
+            [
+                "kind",
+                "rate",
+                "epoch",
+                "unused field",
+                "order",
+                "period 0",
+                "n_samples",
+                "watchdog with a rate",
+                "refusal of period 0",
+            ]
+        ),
+        BAD_FLOATS,
+        st.integers(0, 10**6),
+    )
 
 
 def plans() -> st.SearchStrategy[Any]:
     def build(period: int, defect: str, bad: float, k: int) -> PeriodPlan:
-        msg = PeriodPlan(period=period, phase=PeriodPlan.PHASE_PERTURBED,
-                         action=PeriodPlan.ACTION_PERTURB, base=max(period - 1, 1), gain=0.0,
-                         epsilon=1.0, error_bound=0.02)
+        msg = PeriodPlan(
+            period=period,
+            phase=PeriodPlan.PHASE_PERTURBED,
+            action=PeriodPlan.ACTION_PERTURB,
+            base=max(period - 1, 1),
+            gain=0.0,
+            epsilon=1.0,
+            error_bound=0.02,
+        )
         if defect == "phase":
             msg.phase = 4 + k % 250
         elif defect == "action":
@@ -158,16 +213,25 @@ def plans() -> st.SearchStrategy[Any]:
             msg.amplitude = [5.0, bad]
         return msg
 
-    return st.builds(build, st.integers(1, 200),
-                     st.sampled_from(["phase", "action", "period 0", "epsilon", "bound", "gain",
-                                      "amplitude"]),
-                     BAD_FLOATS, st.integers(0, 10**6))
+    return st.builds(
+        build,
+        st.integers(1, 200),
+        st.sampled_from(["phase", "action", "period 0", "epsilon", "bound", "gain", "amplitude"]),
+        BAD_FLOATS,
+        st.integers(0, 10**6),
+    )
 
 
 def results(n_samples: int) -> st.SearchStrategy[Any]:
     def build(period: int, defect: str, bad: float, k: int) -> PeriodResult:
-        msg = PeriodResult(period=period, cost=0.5, complete=True, samples=n_samples,
-                           step=math.nan, epsilon=math.nan)
+        msg = PeriodResult(
+            period=period,
+            cost=0.5,
+            complete=True,
+            samples=n_samples,
+            step=math.nan,
+            epsilon=math.nan,
+        )
         if defect == "nan cost when complete":
             msg.cost = math.nan
         elif defect == "cost when incomplete":
@@ -186,11 +250,24 @@ def results(n_samples: int) -> st.SearchStrategy[Any]:
             msg.step = bad if not math.isnan(bad) else math.inf
         return msg
 
-    return st.builds(build, st.integers(1, 200),
-                     st.sampled_from(["nan cost when complete", "cost when incomplete",
-                                      "period 0", "too many samples", "too few samples",
-                                      "negative cost", "infinite cost", "step"]),
-                     BAD_FLOATS, st.integers(0, 10**6))
+    return st.builds(
+        build,
+        st.integers(1, 200),
+        st.sampled_from(
+            [
+                "nan cost when complete",
+                "cost when incomplete",
+                "period 0",
+                "too many samples",
+                "too few samples",
+                "negative cost",
+                "infinite cost",
+                "step",
+            ]
+        ),
+        BAD_FLOATS,
+        st.integers(0, 10**6),
+    )
 
 
 def acks() -> st.SearchStrategy[Any]:
@@ -210,8 +287,9 @@ def main(argv: list[str]) -> int:
         names.PERIOD_RESULT: (PeriodResult, qos.CONTROL, results(n_samples)),
         names.ack_topic("learner"): (UInt64, qos.ACKS, acks()),
     }
-    publishers = {t: node.create_publisher(cls, t, profile) for t, (cls, profile, _) in
-                  topics.items()}
+    publishers = {
+        t: node.create_publisher(cls, t, profile) for t, (cls, profile, _) in topics.items()
+    }
     time.sleep(2.0)  # discovery
     print("ready", flush=True)
     if not sys.stdin.readline():  # the test went away before it said go
@@ -224,8 +302,13 @@ def main(argv: list[str]) -> int:
     strategy = st.one_of(*(st.tuples(st.just(t), s) for t, (_, _, s) in topics.items()))
 
     @seed(chosen_seed)
-    @settings(max_examples=10**7, database=None, deadline=None, phases=[Phase.generate],
-              suppress_health_check=list(HealthCheck))
+    @settings(
+        max_examples=10**7,
+        database=None,
+        deadline=None,
+        phases=[Phase.generate],
+        suppress_health_check=list(HealthCheck),
+    )
     @given(strategy)
     def publish(item: tuple[str, Any]) -> None:
         if time.monotonic() >= ends:
@@ -235,10 +318,8 @@ def main(argv: list[str]) -> int:
         sent[topic] += 1
         time.sleep(0.002)
 
-    try:
+    with contextlib.suppress(_Done):
         publish()
-    except _Done:
-        pass
     node.destroy_node()
     rclpy.shutdown()
     print(json.dumps(sent), flush=True)

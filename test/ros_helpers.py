@@ -8,6 +8,7 @@
 
 Only the test process joins the DDS domain that conftest.py isolated.
 """
+
 from __future__ import annotations
 
 import sys
@@ -29,8 +30,9 @@ CONFIG = REPO / 'config' / 'tracking.yaml'
 VENV_BIN = Path(sys.executable).parent
 
 
-def node_cmd(exe: str, params_file: Path = CONFIG, sim_time: bool = True,
-             **overrides: Any) -> list[str]:
+def node_cmd(
+    exe: str, params_file: Path = CONFIG, sim_time: bool = True, **overrides: Any
+) -> list[str]:
     """Return ``[<venv>/bin/<exe>, --ros-args, --params-file, FILE, -p ...]``.
 
     ``overrides`` become node-qualified ``-p <exe>:name:=value`` (a plain ``-p name:=v`` is a
@@ -40,9 +42,8 @@ def node_cmd(exe: str, params_file: Path = CONFIG, sim_time: bool = True,
     if sim_time:
         cmd += ['-p', 'use_sim_time:=true']
     for name, value in overrides.items():
-        if isinstance(value, bool):
-            value = 'true' if value else 'false'
-        cmd += ['-p', f'{exe}:{name}:={value}']
+        text = ('true' if value else 'false') if isinstance(value, bool) else value
+        cmd += ['-p', f'{exe}:{name}:={text}']
     return cmd
 
 
@@ -58,8 +59,13 @@ class ChildDied(AssertionError):
     """A node the test started exited while the test waited for it."""
 
 
-def wait_until(predicate: Callable[[], Any], timeout: float, what: str,
-               procs: Iterable[tuple[str, Any, Path | None]] = (), interval: float = 0.02) -> Any:
+def wait_until(
+    predicate: Callable[[], Any],
+    timeout: float,
+    what: str,
+    procs: Iterable[tuple[str, Any, Path | None]] = (),
+    interval: float = 0.02,
+) -> Any:
     """Return the first truthy ``predicate()``; AssertionError after ``timeout`` seconds.
 
     ``procs`` are ``(name, Popen, log_path)`` of children that must stay alive meanwhile: if one
@@ -73,8 +79,10 @@ def wait_until(predicate: Callable[[], Any], timeout: float, what: str,
             return value
         for name, proc, log in procs:
             if proc.poll() is not None:
-                raise ChildDied(f'{name} exited with {proc.returncode} while waiting for {what}:\n'
-                                f'{tail(log) if log else ""}')
+                raise ChildDied(
+                    f'{name} exited with {proc.returncode} while waiting for {what}:\n'
+                    f'{tail(log) if log else ""}'
+                )
         if time.monotonic() > deadline:
             raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
         time.sleep(interval)
@@ -87,8 +95,12 @@ class StackListener:
     order) and ``states`` from the supervisor; optionally the ``joint_states`` messages.
     """
 
-    def __init__(self, name: str = 'ham_rc_test_listener', joint_states: bool = False,
-                 procs: Iterable[tuple[str, Any, Path | None]] = ()) -> None:
+    def __init__(
+        self,
+        name: str = 'ham_rc_test_listener',
+        joint_states: bool = False,
+        procs: Iterable[tuple[str, Any, Path | None]] = (),
+    ) -> None:
         self.name = name
         self.want_joint_states = joint_states
         # Kept by reference: children started after the listener are watched too.
@@ -104,26 +116,28 @@ class StackListener:
         self._clients: dict[str, Any] = {}
 
     # -- lifetime -------------------------------------------------------------------------
-    def __enter__(self) -> 'StackListener':
-        from ham_rc_msgs.msg import PeriodPlan, PeriodReport, SupervisorState
+    def __enter__(self) -> StackListener:
         from sensor_msgs.msg import JointState
 
+        from ham_rc_msgs.msg import PeriodPlan, PeriodReport, SupervisorState
         from ham_rc_msgs_py import names, qos
 
         self.context = Context()
-        rclpy.init(args=[], context=self.context,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         try:
             self.node = Node(self.name, context=self.context)
             # Deep subscriber queues; reliable + transient-local matches every publisher.
-            self.node.create_subscription(PeriodReport, names.PERIOD_REPORT,
-                                          self._on_record, qos.REPORTS)
+            self.node.create_subscription(
+                PeriodReport, names.PERIOD_REPORT, self._on_record, qos.REPORTS
+            )
             self.node.create_subscription(PeriodPlan, names.PLAN, self._on_record, qos.REPORTS)
-            self.node.create_subscription(SupervisorState, names.SUPERVISOR_STATE,
-                                          self._on_record, qos.REPORTS)
+            self.node.create_subscription(
+                SupervisorState, names.SUPERVISOR_STATE, self._on_record, qos.REPORTS
+            )
             if self.want_joint_states:
-                self.node.create_subscription(JointState, names.JOINT_STATES,
-                                              self._on_joint_state, qos.SAMPLES)
+                self.node.create_subscription(
+                    JointState, names.JOINT_STATES, self._on_joint_state, qos.SAMPLES
+                )
             self.executor = SingleThreadedExecutor(context=self.context)
             self.executor.add_node(self.node)
         except BaseException:
@@ -137,7 +151,7 @@ class StackListener:
         while self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutdown races
+            except Exception:
                 if not self.context.ok():
                     return
                 raise
@@ -206,8 +220,9 @@ class StackListener:
         """
         from collections import Counter
 
-        seen = Counter(f'{ns.rstrip("/")}/{name}'
-                       for name, ns in self.node.get_node_names_and_namespaces())
+        seen = Counter(
+            f'{ns.rstrip("/")}/{name}' for name, ns in self.node.get_node_names_and_namespaces()
+        )
         return sorted(name for name, count in seen.items() if count > 1)
 
     def state(self) -> str | None:
@@ -225,8 +240,11 @@ class StackListener:
         return self.wait(lambda: self.plan(period), timeout, f'the plan of period {period}')
 
     def wait_state(self, state: str, timeout: float = 10.0) -> None:
-        self.wait(lambda: self.state() == state, timeout,
-                  f'supervisor state {state!r} (last: {self.state()!r})')
+        self.wait(
+            lambda: self.state() == state,
+            timeout,
+            f'supervisor state {state!r} (last: {self.state()!r})',
+        )
 
     # -- services -------------------------------------------------------------------------
     def call(self, srv_type: Any, name: str, request: Any = None, timeout: float = 10.0) -> Any:
@@ -234,7 +252,7 @@ class StackListener:
         client = self._clients.get(name)
         if client is None:
             client = self._clients[name] = self.node.create_client(srv_type, name)
-        self.wait(lambda: client.service_is_ready(), timeout, f'service {name}')
+        self.wait(client.service_is_ready, timeout, f'service {name}')
         future = client.call_async(srv_type.Request() if request is None else request)
         done = threading.Event()
         future.add_done_callback(lambda _: done.set())
@@ -279,21 +297,26 @@ class StackListener:
         from rcl_interfaces.srv import SetParameters
 
         request = SetParameters.Request(
-            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()])
+            parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+        )
         return list(self.call(SetParameters, f'/{node}/set_parameters', request).results)
 
     def get_parameters(self, node: str, *names: str) -> list[Any]:
         """GetParameters on ``/<node>/get_parameters``; return the values as Python objects."""
         from rcl_interfaces.srv import GetParameters
 
-        response = self.call(GetParameters, f'/{node}/get_parameters',
-                             GetParameters.Request(names=list(names)))
+        response = self.call(
+            GetParameters, f'/{node}/get_parameters', GetParameters.Request(names=list(names))
+        )
         return [parameter_value_to_python(v) for v in response.values]
 
     def describe_parameters(self, node: str, *names: str) -> list[Any]:
         """DescribeParameters on ``/<node>/describe_parameters``; the ParameterDescriptors."""
         from rcl_interfaces.srv import DescribeParameters
 
-        response = self.call(DescribeParameters, f'/{node}/describe_parameters',
-                             DescribeParameters.Request(names=list(names)))
+        response = self.call(
+            DescribeParameters,
+            f'/{node}/describe_parameters',
+            DescribeParameters.Request(names=list(names)),
+        )
         return list(response.descriptors)

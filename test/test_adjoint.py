@@ -81,6 +81,7 @@ def _tracking_system() -> ClosedLoopArm:
 
 def _adjoint_mismatch(nominal: np.ndarray, rng: np.random.Generator) -> float:
     """|⟨dΣ(u)v, w⟩ − ⟨v, R dΣ(u)(R w)⟩| / (‖dΣ(u)v‖ ‖w‖) at a time-symmetric nominal u."""
+
     def derivative(v: np.ndarray) -> np.ndarray:
         plus = SampledPlant(_tracking_system(), RATE).run(nominal + EPS * v)
         minus = SampledPlant(_tracking_system(), RATE).run(nominal - EPS * v)

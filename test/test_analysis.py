@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from bag_fixtures import STORE, config_text, joint_state, to_rosbags, twin_run, write_bag
+
 from ham_rc_learner.analysis.periods import AnalysisError
 from ham_rc_learner.analysis.report import analyze
 from ham_rc_learner.cli.analyze import register
@@ -26,8 +26,12 @@ from ham_rc_msgs_py import names
 from ham_rc_msgs_py.params import ConfigError, parse_parameter_text, read_parameter_file
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
-TRACKING_FIGURES = {"fig05_joint_angles.png", "fig06_late_period.png", "fig07_cost.png",
-                    "fig08_excess_time.png"}
+TRACKING_FIGURES = {
+    "fig05_joint_angles.png",
+    "fig06_late_period.png",
+    "fig07_cost.png",
+    "fig08_excess_time.png",
+}
 OPTIMAL_FIGURES = {"fig10_cost.png", "fig11_theta1.png", "fig12_excess_time.png"}
 
 
@@ -48,8 +52,13 @@ def tracking_run():
 def optimal_run():
     # input_limit above the largest |ū| (≈ 1000 N m in the perturbed periods): the plant then
     # plays exactly the twin's inputs (with the default 500 it clips them, the twin does not).
-    return twin_run(config_text(CONFIG_DIR / "optimal.yaml", supervisor={"max_periods": 10},
-                                plant={"input_limit": [1e4, 1e4]}))
+    return twin_run(
+        config_text(
+            CONFIG_DIR / "optimal.yaml",
+            supervisor={"max_periods": 10},
+            plant={"input_limit": [1e4, 1e4]},
+        )
+    )
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +88,7 @@ def small_bag(small_run, tmp_path_factory):
 def assert_equals_twin(analysis, run) -> None:
     twin = run.result
     assert [r.period for r in analysis.reports] == [r.period for r in twin.reports]
-    for got, want in zip(analysis.reports, twin.reports):
+    for got, want in zip(analysis.reports, twin.reports, strict=True):
         assert got.phase is want.phase
         assert rel(got.cost, want.cost) <= 1e-9, got.period
         assert got.excess_time_s == want.excess_time_s
@@ -116,9 +125,13 @@ def test_periods_csv_has_the_run_header_and_the_twins_rows(tracking, tracking_ru
     assert path.read_text().splitlines()[0] == ",".join(PERIODS_HEADER)
     rows = read_periods_csv(path)
     assert len(rows) == len(tracking_run.result.reports)
-    for got, want in zip(rows, tracking_run.result.reports):
+    for got, want in zip(rows, tracking_run.result.reports, strict=True):
         assert (got.period, got.phase, got.excess_time_s, got.t0_s) == (
-            want.period, want.phase, want.excess_time_s, want.t0_s)
+            want.period,
+            want.phase,
+            want.excess_time_s,
+            want.t0_s,
+        )
         assert rel(got.cost, want.cost) <= 1e-9
 
 
@@ -145,8 +158,9 @@ def test_summary_optimal(optimal) -> None:
     assert "recomputed costs match" in text
 
 
-@pytest.mark.parametrize("which, expected", [("tracking", TRACKING_FIGURES),
-                                             ("optimal", OPTIMAL_FIGURES)])
+@pytest.mark.parametrize(
+    "which, expected", [("tracking", TRACKING_FIGURES), ("optimal", OPTIMAL_FIGURES)]
+)
 def test_figures_are_nontrivial_pngs(which, expected, request) -> None:
     import matplotlib.image
 
@@ -205,13 +219,22 @@ def test_recording_that_ends_early(small_run, tmp_path) -> None:
     assert result.incomplete == {2: "missing samples (2000/4000 in the bag)"}
     assert result.costs_match is True
     assert "no row for period 2: the recording ended before its rest did" in (
-        result.files["summary"].read_text())
+        result.files["summary"].read_text()
+    )
 
 
 def test_watchdog_abort_makes_a_period_incomplete(small_run, tmp_path) -> None:
     start = small_run.starts[2]
-    event = (start + 500, "watchdog", {"period": 2, "sample": start + 500, "aborted": True,
-                                       "reason": "period aborted: |θ| = 7 rad beyond max_position 6"})
+    event = (
+        start + 500,
+        "watchdog",
+        {
+            "period": 2,
+            "sample": start + 500,
+            "aborted": True,
+            "reason": "period aborted: |θ| = 7 rad beyond max_position 6",
+        },
+    )
     bag = write_bag(tmp_path / "bag", small_run, extra_events=[event])
     result = analyze(bag, tmp_path / "out", figures=False)
     assert result.incomplete[2].startswith("aborted by the plant's watchdog (period aborted")
@@ -238,31 +261,52 @@ def _truncated(bag: Path, dest: Path) -> Path:
 
 BAD_INPUTS = {
     "missing": (lambda tmp, run, bag: tmp / "nowhere", "no such bag"),
-    "text file": (lambda tmp, run, bag: _write(tmp / "notes.txt", "hello"),
-                  "not a bag: a rosbag2 bag is a directory"),
-    "empty directory": (lambda tmp, run, bag: _mkdir(tmp / "empty"),
-                        "not a rosbag2 bag \\(no metadata.yaml\\)"),
-    "bad metadata": (lambda tmp, run, bag: _write(_mkdir(tmp / "m") / "metadata.yaml",
-                                                  "[1, 2").parent,
-                     "invalid metadata.yaml .*Could not load YAML"),
-    "truncated mcap": (lambda tmp, run, bag: _truncated(bag, tmp / "cut"),
-                       "truncated or damaged|truncated or corrupt"),
-    "truncated sqlite3": (lambda tmp, run, bag: _truncated(
-        write_bag(tmp / "b", run, storage="sqlite3"), tmp / "cut"),
-        "truncated or damaged|truncated or corrupt|unreadable bag"),
-    "storage file only": (lambda tmp, run, bag: next(bag.glob("*.mcap")),
-                          "give the bag directory, not its storage file"),
-    "no joint states": (lambda tmp, run, bag: write_bag(tmp / "b", run,
-                                                        omit_topics=[names.JOINT_STATES]),
-                        "no messages on /joint_states"),
-    "no feed-forward": (lambda tmp, run, bag: write_bag(tmp / "b", run,
-                                                        omit_topics=[names.FEEDFORWARD]),
-                        "no messages on /ham_rc/feedforward"),
-    "no custom data": (lambda tmp, run, bag: write_bag(tmp / "b", run, custom_data=False),
-                       "no \\(or empty\\) custom data 'ham_rc.config_yaml'"),
-    "bad config": (lambda tmp, run, bag: write_bag(tmp / "b", run, config_yaml=(
-        CONFIG_DIR / "tracking.yaml").read_text().replace("period_s: 4.0", "period_s: -4.0")),
-        "config in custom data 'ham_rc.config_yaml' is invalid: period_s: must be > 0"),
+    "text file": (
+        lambda tmp, run, bag: _write(tmp / "notes.txt", "hello"),
+        "not a bag: a rosbag2 bag is a directory",
+    ),
+    "empty directory": (
+        lambda tmp, run, bag: _mkdir(tmp / "empty"),
+        "not a rosbag2 bag \\(no metadata.yaml\\)",
+    ),
+    "bad metadata": (
+        lambda tmp, run, bag: _write(_mkdir(tmp / "m") / "metadata.yaml", "[1, 2").parent,
+        "invalid metadata.yaml .*Could not load YAML",
+    ),
+    "truncated mcap": (
+        lambda tmp, run, bag: _truncated(bag, tmp / "cut"),
+        "truncated or damaged|truncated or corrupt",
+    ),
+    "truncated sqlite3": (
+        lambda tmp, run, bag: _truncated(write_bag(tmp / "b", run, storage="sqlite3"), tmp / "cut"),
+        "truncated or damaged|truncated or corrupt|unreadable bag",
+    ),
+    "storage file only": (
+        lambda tmp, run, bag: next(bag.glob("*.mcap")),
+        "give the bag directory, not its storage file",
+    ),
+    "no joint states": (
+        lambda tmp, run, bag: write_bag(tmp / "b", run, omit_topics=[names.JOINT_STATES]),
+        "no messages on /joint_states",
+    ),
+    "no feed-forward": (
+        lambda tmp, run, bag: write_bag(tmp / "b", run, omit_topics=[names.FEEDFORWARD]),
+        "no messages on /ham_rc/feedforward",
+    ),
+    "no custom data": (
+        lambda tmp, run, bag: write_bag(tmp / "b", run, custom_data=False),
+        "no \\(or empty\\) custom data 'ham_rc.config_yaml'",
+    ),
+    "bad config": (
+        lambda tmp, run, bag: write_bag(
+            tmp / "b",
+            run,
+            config_yaml=(CONFIG_DIR / "tracking.yaml")
+            .read_text()
+            .replace("period_s: 4.0", "period_s: -4.0"),
+        ),
+        "config in custom data 'ham_rc.config_yaml' is invalid: period_s: must be > 0",
+    ),
 }
 
 
@@ -297,15 +341,17 @@ def test_register_adds_analyze(small_bag, tmp_path, capsys) -> None:
     assert args.command == "analyze"
     assert args.func(args) == 0
     line = capsys.readouterr().out.strip()
-    assert line.startswith("2 periods; cost 0.9375 → 0.9375; frozen at None; recomputed cost "
-                           "matches the supervisor's reports")
+    assert line.startswith(
+        "2 periods; cost 0.9375 → 0.9375; frozen at None; recomputed cost "
+        "matches the supervisor's reports"
+    )
     assert (tmp_path / "out" / "summary.md").exists()
     args = parser.parse_args(["analyze", str(tmp_path / "nowhere"), "--out", str(tmp_path)])
     with pytest.raises(AnalysisError, match="no such bag"):
         args.func(args)
 
 
-# -- the synthesized bags are what the nodes publish -------------------------------------------------
+# -- the synthesized bags are what the nodes publish ---------------------------------------------
 def same_cdr(ours: bytes, node: bytes, msgtype: str) -> bool:
     """Whether two CDR buffers are equal but for alignment padding (rclpy leaves it unset)."""
     canonical = STORE.serialize_cdr(STORE.deserialize_cdr(node, msgtype), msgtype)
@@ -316,29 +362,79 @@ def test_synthesized_messages_serialize_as_rclpy_does(small_run) -> None:
     from rclpy.serialization import serialize_message
 
     from ham_rc_msgs_py.conversions import (
-        Feedforward, feedforward_to_msg, joint_state_msg, record_to_msg)
+        Feedforward,
+        feedforward_to_msg,
+        joint_state_msg,
+        record_to_msg,
+    )
 
     names_ = list(small_run.config["joint_names"])
     for sample in small_run.samples[::997]:
         stamp = sample.index * 1_000_000
         ours = STORE.serialize_cdr(joint_state(stamp, names_, sample), "sensor_msgs/msg/JointState")
-        node = serialize_message(joint_state_msg(stamp, names_, sample.position, sample.velocity,
-                                                 sample.effort))
+        node = serialize_message(
+            joint_state_msg(stamp, names_, sample.position, sample.velocity, sample.effort)
+        )
         assert same_cdr(ours, node, "sensor_msgs/msg/JointState")
-    for msg in (record_to_msg("report", {"period": 3, "phase": Phase.BASE, "cost": 0.1 + 0.2,
-                                         "excess_time_s": 1.141, "t0_s": 8.0, "max_periods": 60}),
-                record_to_msg("report", {"period": 1, "phase": Phase.FROZEN, "cost": None,
-                                         "excess_time_s": 0.0, "t0_s": 0.0, "max_periods": 1}),
-                record_to_msg("input_clipped", {"period": 2, "reason": "clipped to ..."}),
-                record_to_msg("state", {"state": "fault", "period": 7, "frozen_at": None,
-                                        "detail": "plant watchdog: |θ| = 4 rad"}),
-                record_to_msg("plan", {"period": 5, "phase": "base", "action": "update",
-                                       "base": 3, "perturbed": 4, "gain": 5000.0,
-                                       "epsilon": 1.0, "error_bound": 0.02}),
-                record_to_msg("result", {"period": 5, "cost": 0.25, "complete": True,
-                                         "samples": 4000}),
-                feedforward_to_msg(Feedforward(2, 0.02, "perturbed", small_run.result.inputs[2],
-                                               tuple(names_), 1000.0, 123_456_789_000))):
+    for msg in (
+        record_to_msg(
+            "report",
+            {
+                "period": 3,
+                "phase": Phase.BASE,
+                "cost": 0.1 + 0.2,
+                "excess_time_s": 1.141,
+                "t0_s": 8.0,
+                "max_periods": 60,
+            },
+        ),
+        record_to_msg(
+            "report",
+            {
+                "period": 1,
+                "phase": Phase.FROZEN,
+                "cost": None,
+                "excess_time_s": 0.0,
+                "t0_s": 0.0,
+                "max_periods": 1,
+            },
+        ),
+        record_to_msg("input_clipped", {"period": 2, "reason": "clipped to ..."}),
+        record_to_msg(
+            "state",
+            {
+                "state": "fault",
+                "period": 7,
+                "frozen_at": None,
+                "detail": "plant watchdog: |θ| = 4 rad",
+            },
+        ),
+        record_to_msg(
+            "plan",
+            {
+                "period": 5,
+                "phase": "base",
+                "action": "update",
+                "base": 3,
+                "perturbed": 4,
+                "gain": 5000.0,
+                "epsilon": 1.0,
+                "error_bound": 0.02,
+            },
+        ),
+        record_to_msg("result", {"period": 5, "cost": 0.25, "complete": True, "samples": 4000}),
+        feedforward_to_msg(
+            Feedforward(
+                2,
+                0.02,
+                "perturbed",
+                small_run.result.inputs[2],
+                tuple(names_),
+                1000.0,
+                123_456_789_000,
+            )
+        ),
+    ):
         converted = to_rosbags(msg)
         ours = STORE.serialize_cdr(converted, converted.__msgtype__)
         assert same_cdr(ours, serialize_message(msg), converted.__msgtype__)
@@ -347,8 +443,14 @@ def test_synthesized_messages_serialize_as_rclpy_does(small_run) -> None:
 def test_bag_record_decodes_with_the_nodes_parsers() -> None:
     from ham_rc_msgs_py.conversions import record_from_msg, record_to_msg
 
-    fields = {"period": 4, "start_sample": 12501, "end_sample": 16501, "ready_sample": 16994,
-              "epoch_ns": 1_765_432_100_000_000_000, "rate_hz": 1000.0}
+    fields = {
+        "period": 4,
+        "start_sample": 12501,
+        "end_sample": 16501,
+        "ready_sample": 16994,
+        "epoch_ns": 1_765_432_100_000_000_000,
+        "rate_hz": 1000.0,
+    }
     msg = record_to_msg("rest_ended", fields)
     raw = STORE.serialize_cdr(to_rosbags(msg), "ham_rc_msgs/msg/PlantEvent")
     decoded = STORE.deserialize_cdr(raw, "ham_rc_msgs/msg/PlantEvent")
@@ -358,9 +460,9 @@ def test_bag_record_decodes_with_the_nodes_parsers() -> None:
 def test_parse_parameter_text_is_read_parameter_file() -> None:
     path = CONFIG_DIR / "optimal.yaml"
     assert parse_parameter_text(path.read_text(), str(path)) == read_parameter_file(path)
-    with pytest.raises(ConfigError, match="^bag:key: not valid YAML"):
+    with pytest.raises(ConfigError, match=r"^bag:key: not valid YAML"):
         parse_parameter_text("a: [1", "bag:key")
-    with pytest.raises(ConfigError, match="^bag:key: a ROS parameter file is a mapping"):
+    with pytest.raises(ConfigError, match=r"^bag:key: a ROS parameter file is a mapping"):
         parse_parameter_text("- 1", "bag:key")
 
 
@@ -391,24 +493,48 @@ def test_a_legacy_clipped_rejection_is_read_as_input_clipped() -> None:
     from ham_rc_learner.analysis.legacy import legacy_record
     from ham_rc_msgs_py.errors import MessageError
 
-    status, kv = STORE.types["diagnostic_msgs/msg/DiagnosticStatus"], STORE.types[
-        "diagnostic_msgs/msg/KeyValue"]
+    status, kv = (
+        STORE.types["diagnostic_msgs/msg/DiagnosticStatus"],
+        STORE.types["diagnostic_msgs/msg/KeyValue"],
+    )
 
     def record(name, **values):
-        return status(level=1, name=name, message="", hardware_id="",
-                      values=[kv(key=k, value=v) for k, v in values.items()])
+        return status(
+            level=1,
+            name=name,
+            message="",
+            hardware_id="",
+            values=[kv(key=k, value=v) for k, v in values.items()],
+        )
 
     clipped = record("input_rejected", period="3", reason="clipped to input_limit [1.0, 1.0]")
-    assert legacy_record(clipped) == ("input_clipped", {
-        "period": 3, "reason": "clipped to input_limit [1.0, 1.0]"})
+    assert legacy_record(clipped) == (
+        "input_clipped",
+        {"period": 3, "reason": "clipped to input_limit [1.0, 1.0]"},
+    )
     refused = record("input_rejected", period="3", reason="ū has non-finite values")
     assert legacy_record(refused)[0] == "input_rejected"
-    assert legacy_record(record("report", period="2", phase="base", cost="", excess_time_s="0.5",
-                                t0_s="4.0", max_periods="3"))[1]["cost"] is None
+    assert (
+        legacy_record(
+            record(
+                "report",
+                period="2",
+                phase="base",
+                cost="",
+                excess_time_s="0.5",
+                t0_s="4.0",
+                max_periods="3",
+            )
+        )[1]["cost"]
+        is None
+    )
     trip = record("watchdog", period="2", sample="900", reason="period aborted: |θ| = 7 rad")
     assert legacy_record(trip)[1]["aborted"] is True
     slow = record("watchdog", period="2", sample="900", reason="‖x‖ not below b", aborted="false")
     assert legacy_record(slow)[1]["aborted"] is False
     with pytest.raises(MessageError, match="report record misses t0_s"):
-        legacy_record(record("report", period="2", phase="base", cost="", excess_time_s="0.5",
-                             max_periods="3"))
+        legacy_record(
+            record(
+                "report", period="2", phase="base", cost="", excess_time_s="0.5", max_periods="3"
+            )
+        )

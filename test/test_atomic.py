@@ -51,4 +51,5 @@ def test_a_killed_writers_leftover_goes_with_the_next_write(tmp_path):
     os.utime(other, (old, old))
     atomic_write_text(target, '{}')
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
-        ['learner.json', fresh.name, other.name])
+        ['learner.json', fresh.name, other.name]
+    )

@@ -16,9 +16,11 @@
 The commands are run as users run them (``ham-rc run --record``, ``ham-rc play``); the
 ``func(args)`` of ``play`` and ``bag`` are also called directly, where BagError must come out.
 """
+
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import shutil
 import signal
@@ -29,10 +31,10 @@ import time
 from pathlib import Path
 
 import pytest
-
 from conftest import start_process, stop_process_group
-from ham_rc_msgs_py import bag, names
 from ros_helpers import CONFIG, REPO, VENV_BIN, tail
+
+from ham_rc_msgs_py import bag, names
 
 PERIODS = 4
 RUN_TIMEOUT_S = 240.0  # a 4-period sim-time run takes ~12 s alone; CPU is shared
@@ -40,9 +42,21 @@ RUN_TIMEOUT_S = 240.0  # a 4-period sim-time run takes ~12 s alone; CPU is share
 
 # -- commands ------------------------------------------------------------------------------
 def run_cmd(out: Path, record: Path, storage: str = 'mcap') -> list[str]:
-    return [str(VENV_BIN / 'ham-rc'), 'run', str(CONFIG), '--out', str(out), '--sim-time',
-            '--record', str(record), '--storage', storage, '--quiet',
-            '--ros-arg=-p', f'--ros-arg=supervisor:max_periods:={PERIODS}']
+    return [
+        str(VENV_BIN / 'ham-rc'),
+        'run',
+        str(CONFIG),
+        '--out',
+        str(out),
+        '--sim-time',
+        '--record',
+        str(record),
+        '--storage',
+        storage,
+        '--quiet',
+        '--ros-arg=-p',
+        f'--ros-arg=supervisor:max_periods:={PERIODS}',
+    ]
 
 
 def play_cmd(*args: str) -> list[str]:
@@ -50,9 +64,18 @@ def play_cmd(*args: str) -> list[str]:
 
 
 def recorder_cmd(bag_path: Path, sim_time: bool = False, **params) -> list[str]:
-    cmd = [sys.executable, '-m', 'ham_rc_learner.nodes.recorder', '--ros-args',
-           '--params-file', str(CONFIG), '-p', f'recorder:bag_path:={bag_path}',
-           '-p', f'recorder:config_path:={CONFIG}']
+    cmd = [
+        sys.executable,
+        '-m',
+        'ham_rc_learner.nodes.recorder',
+        '--ros-args',
+        '--params-file',
+        str(CONFIG),
+        '-p',
+        f'recorder:bag_path:={bag_path}',
+        '-p',
+        f'recorder:config_path:={CONFIG}',
+    ]
     if sim_time:
         cmd += ['-p', 'use_sim_time:=true']
     for key, value in params.items():
@@ -111,7 +134,7 @@ class Listener:
         self.lock = threading.Lock()
         self.received: list[tuple[str, int, bytes]] = []
 
-    def __enter__(self) -> 'Listener':
+    def __enter__(self) -> Listener:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -124,8 +147,9 @@ class Listener:
         self.node = rclpy.create_node('ham_rc_bag_test', context=self.context)
         for topic, qos in self.topics.items():
             cls = message_class(bag.TOPIC_TYPES[topic])
-            self.node.create_subscription(cls, topic, lambda d, t=topic: self._on(t, d), qos,
-                                          raw=True)
+            self.node.create_subscription(
+                cls, topic, lambda d, t=topic: self._on(t, d), qos, raw=True
+            )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -140,7 +164,7 @@ class Listener:
         while self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutdown races
+            except Exception:
                 if not self.context.ok():
                     return
                 raise
@@ -170,8 +194,9 @@ def wait_for(predicate, timeout: float, what: str, procs=()) -> None:
     while not predicate():
         for name, proc, log in procs:
             if proc.poll() is not None:
-                raise AssertionError(f'{name} exited with {proc.returncode} while waiting for '
-                                     f'{what}:\n{tail(log)}')
+                raise AssertionError(
+                    f'{name} exited with {proc.returncode} while waiting for {what}:\n{tail(log)}'
+                )
         if time.monotonic() > deadline:
             raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
         time.sleep(0.05)
@@ -192,23 +217,26 @@ def recorded(tmp_path_factory):
     except subprocess.TimeoutExpired:
         stop_process_group(proc)
         raise AssertionError(f'the recorded run timed out:\n{tail(log)}') from None
-    assert code == 0, f'{" ".join(cmd)} exited with {code}:\n{tail(log)}\n' \
-                      f'recorder: {tail(out / "logs" / "recorder.log")}'
+    assert code == 0, (
+        f'{" ".join(cmd)} exited with {code}:\n{tail(log)}\n'
+        f'recorder: {tail(out / "logs" / "recorder.log")}'
+    )
     return out, record
 
 
 @pytest.mark.ros
 @pytest.mark.timeout(300)
 def test_bag_holds_every_sample_of_every_period(recorded):
-    out, record = recorded
-    js = [decode(raw, 'sensor_msgs/msg/JointState')
-          for _, _, raw in bag_messages(record, names.JOINT_STATES)]
+    _out, record = recorded
+    js = [
+        decode(raw, 'sensor_msgs/msg/JointState')
+        for _, _, raw in bag_messages(record, names.JOINT_STATES)
+    ]
     stamps = [stamp_ns(m) for m in js]
     # sim time: the plant's epoch is 0 and sample n is stamped n ms (1 kHz)
     assert stamps == [n * 1_000_000 for n in range(len(stamps))], 'gaps or disorder in stamps'
     events = records(record, names.PLANT_EVENTS)
-    started = {int(f['period']): int(f['start_sample']) for k, f in events
-               if k == 'period_started'}
+    started = {int(f['period']): int(f['start_sample']) for k, f in events if k == 'period_started'}
     rests = {int(f['period']): f for k, f in events if k == 'rest_ended'}
     assert sorted(started) == list(range(1, PERIODS + 1))
     assert sorted(rests) == list(range(1, PERIODS + 1))
@@ -218,12 +246,13 @@ def test_bag_holds_every_sample_of_every_period(recorded):
     reports = records(record, names.PERIOD_REPORT)
     assert [int(f['period']) for _, f in reports] == list(range(1, PERIODS + 1))
     assert [r for r in records(record, names.SUPERVISOR_STATE)][-1][1]['state'] == 'finished'
-    clocks = [decode(raw, 'rosgraph_msgs/msg/Clock').clock
-              for _, _, raw in bag_messages(record, names.CLOCK)]
+    clocks = [
+        decode(raw, 'rosgraph_msgs/msg/Clock').clock
+        for _, _, raw in bag_messages(record, names.CLOCK)
+    ]
     clock_ns = [c.sec * 1_000_000_000 + c.nanosec for c in clocks]
     # /clock every 10 samples up to the last one. It is the one topic that may lose a message:
-    # the plant waits for its consumers' sample subscriptions, not their /clock ones (the first
-    # /clock may go out before the recorder is matched), and its /clock queue is only 100
+    # the plant waits until every /clock subscriber is matched, but its /clock queue is only 100
     # deep, so a message lost in transport under heavy load can be overwritten before the
     # reliable repair (seen ~1 in 1700 when two test runs share two cores).
     expected = list(range(0, len(stamps), 10))
@@ -237,7 +266,7 @@ def test_bag_holds_every_sample_of_every_period(recorded):
     times = [t for _, t, _ in bag_messages(record)]
     assert 0 <= times[0] <= 600_000_000 and times[-1] <= stamps[-1]
     js_times = [t for _, t, _ in bag_messages(record, names.JOINT_STATES)]
-    assert all(abs(t - s) <= 600_000_000 for t, s in zip(js_times, stamps))
+    assert all(abs(t - s) <= 600_000_000 for t, s in zip(js_times, stamps, strict=True))
     # every topic of the layout is there with its type, and the summary of the run agrees
     with bag.open_bag(record, require_topics=[names.JOINT_STATES]) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
@@ -279,19 +308,19 @@ def test_independent_mcap_reader_decodes_the_same(recorded):
     ours = bag_messages(record, names.JOINT_STATES)
     theirs = []
     with open(record / 'bag.mcap', 'rb') as f:
-        reader = mcap.reader.make_reader(
-            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        reader = mcap.reader.make_reader(f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
         summary = reader.get_summary()
         assert summary.statistics.message_count == len(bag_messages(record))
         assert len(summary.chunk_indexes) > 5  # chunks closed on the flush timer, not at 1 MiB
         for schema, channel, message, decoded in reader.iter_decoded_messages(
-                topics=[names.JOINT_STATES]):
+            topics=[names.JOINT_STATES]
+        ):
             assert schema.name == 'sensor_msgs/msg/JointState' and schema.encoding == 'ros2msg'
             assert channel.message_encoding == 'cdr'
             theirs.append((message.log_time, message.data, decoded))
     assert len(theirs) == len(ours) > 4 * 4000
     names_ok = ['joint1', 'joint2']
-    for (_, t, raw), (log_time, data, dec) in zip(ours, theirs):
+    for (_, t, raw), (log_time, data, dec) in zip(ours, theirs, strict=True):
         assert t == log_time and raw == data
         mine = decode(raw, 'sensor_msgs/msg/JointState')
         assert list(dec.name) == list(mine.name) == names_ok
@@ -324,8 +353,7 @@ def test_every_topic_decodes_from_the_schema_in_the_file(recorded):
     theirs: dict[str, list] = {}
     schemas = {}
     with open(record / 'bag.mcap', 'rb') as f:
-        reader = mcap.reader.make_reader(
-            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        reader = mcap.reader.make_reader(f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
         summary = reader.get_summary()
         for channel in summary.channels.values():
             schema = summary.schemas[channel.schema_id]
@@ -343,15 +371,24 @@ def test_every_topic_decodes_from_the_schema_in_the_file(recorded):
             text = schemas[topic][2]
             assert text.startswith((share / f'{msgtype.rsplit("/", 1)[1]}.msg').read_text())
     assert 'MSG: std_msgs/Header' in schemas[names.FEEDFORWARD][2]
-    for topic in (names.PLANT_EVENTS, names.PLAN, names.PERIOD_RESULT, names.PERIOD_REPORT,
-                  names.SUPERVISOR_STATE):
+    for topic in (
+        names.PLANT_EVENTS,
+        names.PLAN,
+        names.PERIOD_RESULT,
+        names.PERIOD_REPORT,
+        names.SUPERVISOR_STATE,
+    ):
         assert theirs[topic], topic
-        for mine, dec in zip(ours[topic], theirs[topic]):
+        for mine, dec in zip(ours[topic], theirs[topic], strict=True):
             assert record_from_msg(dec) == record_from_msg(mine), topic
-    for mine, dec in zip(ours[names.FEEDFORWARD], theirs[names.FEEDFORWARD]):
+    for mine, dec in zip(ours[names.FEEDFORWARD], theirs[names.FEEDFORWARD], strict=True):
         a, b = feedforward_from_msg(mine), feedforward_from_msg(dec)
         assert (a.period, a.phase, a.joint_names, a.stamp_ns) == (
-            b.period, b.phase, b.joint_names, b.stamp_ns)
+            b.period,
+            b.phase,
+            b.joint_names,
+            b.stamp_ns,
+        )
         assert a.u.shape == (4000, 2) and (a.u == b.u).all()
 
 
@@ -371,18 +408,23 @@ def test_period_report_plots_from_the_bag(recorded):
 
     out, record = recorded
     with open(record / 'bag.mcap', 'rb') as f:
-        reader = mcap.reader.make_reader(
-            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        reader = mcap.reader.make_reader(f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
         got = list(reader.iter_decoded_messages(topics=[names.PERIOD_REPORT]))
     assert got and {s.name for s, _, _, _ in got} == {'ham_rc_msgs/msg/PeriodReport'}
     schema = got[0][0].data.decode()
-    for field in ('float64 cost', 'float64 excess_time_s', 'float64 t0_s', 'uint32 period',
-                  'uint8 phase', 'uint8 PHASE_PERTURBED=1'):
+    for field in (
+        'float64 cost',
+        'float64 excess_time_s',
+        'float64 t0_s',
+        'uint32 period',
+        'uint8 phase',
+        'uint8 PHASE_PERTURBED=1',
+    ):
         assert field in schema, field
     rows = read_periods_csv(out / 'periods.csv')
     assert len(rows) == len(got) == PERIODS
     codes = {'base': 0, 'perturbed': 1, 'frozen': 2}
-    for (_, _, _, msg), row in zip(got, rows):
+    for (_, _, _, msg), row in zip(got, rows, strict=True):
         assert type(msg.cost) is float and type(msg.excess_time_s) is float
         assert type(msg.period) is int and type(msg.phase) is int
         assert msg.period == row.period and msg.phase == codes[row.phase.value]
@@ -404,24 +446,42 @@ def test_play_republishes_in_order(recorded, spawn, tmp_path):
     # a 0.5 s slice of bag time from 2 s on, at twice the speed, with /clock
     sliced = [m for m in samples if start + 2_000_000_000 <= m[1] < start + 2_500_000_000]
     assert len(sliced) >= 100
-    with Listener({names.PERIOD_REPORT: qos.REPORTS, names.JOINT_STATES: qos.SAMPLES,
-                   names.CLOCK: qos.CLOCK}) as listener:
-        for args in (['--topics', names.PERIOD_REPORT, '--rate', '20'],
-                     ['--topics', names.JOINT_STATES, '--start-offset', '2', '--duration', '0.5',
-                      '--rate', '2', '--clock']):
+    with Listener(
+        {names.PERIOD_REPORT: qos.REPORTS, names.JOINT_STATES: qos.SAMPLES, names.CLOCK: qos.CLOCK}
+    ) as listener:
+        for args in (
+            ['--topics', names.PERIOD_REPORT, '--rate', '20'],
+            [
+                '--topics',
+                names.JOINT_STATES,
+                '--start-offset',
+                '2',
+                '--duration',
+                '0.5',
+                '--rate',
+                '2',
+                '--clock',
+            ],
+        ):
             log = tmp_path / 'play.log'
             with open(log, 'w') as f:
-                proc = spawn(play_cmd(str(record), '--wait-for-subscribers', '1', *args),
-                             stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
+                proc = spawn(
+                    play_cmd(str(record), '--wait-for-subscribers', '1', *args),
+                    stdout=f,
+                    stderr=subprocess.STDOUT,
+                    cwd=REPO,
+                )
                 assert proc.wait(timeout=120) == 0, tail(log)
             assert 'published' in log.read_text()
-        wait_for(lambda: len(listener.of(names.JOINT_STATES)) >= len(sliced), 20,
-                 'the played samples')
+        wait_for(
+            lambda: len(listener.of(names.JOINT_STATES)) >= len(sliced), 20, 'the played samples'
+        )
         got_reports = [raw for _, _, raw in listener.of(names.PERIOD_REPORT)]
         heard = listener.of(names.JOINT_STATES)
         got_samples = [raw for _, _, raw in heard]
-        clocks = [decode(raw, 'rosgraph_msgs/msg/Clock').clock
-                  for _, _, raw in listener.of(names.CLOCK)]
+        clocks = [
+            decode(raw, 'rosgraph_msgs/msg/Clock').clock for _, _, raw in listener.of(names.CLOCK)
+        ]
     assert got_reports == [raw for _, _, raw in reports]  # every one, in order, same bytes
     assert got_samples == [raw for _, _, raw in sliced]
     # spacing kept: the slice's span of bag time arrives over half that wall time (rate 2)
@@ -446,7 +506,8 @@ n = 0
 t0 = time.monotonic()
 while True:
     w.write("/joint_states", n * 1_000_000,
-            serialize_message(joint_state_msg(n * 1_000_000, ["joint1", "joint2"], [n, 0], [0, 0], [0, 0])))
+            serialize_message(joint_state_msg(n * 1_000_000, ["joint1", "joint2"],
+                                              [n, 0], [0, 0], [0, 0])))
     n += 1
     if n % 50 == 0:
         print(n, time.monotonic_ns(), flush=True)
@@ -459,14 +520,20 @@ while True:
 def test_writer_killed_loses_at_most_the_last_second(storage, spawn, tmp_path):
     """ROS-free: a BagWriter at 1 kHz is SIGKILLed; repair keeps all but the last second."""
     path = tmp_path / 'bag'
-    proc = spawn([sys.executable, '-u', '-c', _WRITER_CHILD, str(path), storage],
-                 stdout=subprocess.PIPE, text=True)
+    proc = spawn(
+        [sys.executable, '-u', '-c', _WRITER_CHILD, str(path), storage],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     progress: list[tuple[int, int]] = []
-    reader = threading.Thread(target=lambda: [progress.append(tuple(map(int, line.split())))
-                                              for line in proc.stdout], daemon=True)
+    reader = threading.Thread(
+        target=lambda: [progress.append(tuple(map(int, line.split()))) for line in proc.stdout],
+        daemon=True,
+    )
     reader.start()
-    wait_for(lambda: progress and progress[-1][0] >= 3000, 60, '3 s of writing',
-             [('writer', proc, None)])
+    wait_for(
+        lambda: progress and progress[-1][0] >= 3000, 60, '3 s of writing', [('writer', proc, None)]
+    )
     os.kill(proc.pid, signal.SIGKILL)
     killed = time.monotonic_ns()
     proc.wait()
@@ -478,8 +545,9 @@ def test_writer_killed_loses_at_most_the_last_second(storage, spawn, tmp_path):
     assert result.repaired and result.original.exists()
     with bag.open_bag(path, require_topics=['/joint_states']) as r:
         assert r.custom_data == {'k': 'v'}
-    got = [decode(raw, 'sensor_msgs/msg/JointState').position[0]
-           for _, _, raw in bag_messages(path)]
+    got = [
+        decode(raw, 'sensor_msgs/msg/JointState').position[0] for _, _, raw in bag_messages(path)
+    ]
     assert got == list(range(len(got)))
     assert len(got) >= written_1s_before, (len(got), written_1s_before, progress[-1])
     assert not (path / bag.RECORDING_MARKER).exists()
@@ -495,8 +563,9 @@ def test_recorder_sigkill_then_repair(spawn, tmp_path):
     rec_log, plant_log = tmp_path / 'recorder.log', tmp_path / 'plant.log'
     with open(rec_log, 'w') as f:
         rec = spawn(recorder_cmd(path), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
-    wait_for(lambda: 'recording' in rec_log.read_text(), 60, 'the recorder',
-             [('recorder', rec, rec_log)])
+    wait_for(
+        lambda: 'recording' in rec_log.read_text(), 60, 'the recorder', [('recorder', rec, rec_log)]
+    )
     with open(plant_log, 'w') as f:
         plant = spawn(plant_cmd(), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
     procs = [('recorder', rec, rec_log), ('plant', plant, plant_log)]
@@ -513,16 +582,19 @@ def test_recorder_sigkill_then_repair(spawn, tmp_path):
     with bag.open_bag(path, require_topics=[names.JOINT_STATES]) as reader:
         assert reader.custom_data[bag.KEY_CONFIG_YAML] == CONFIG.read_text()
         assert reader.custom_data[bag.KEY_SIM_TIME] == 'false'
-    stamps = [stamp_ns(decode(raw, 'sensor_msgs/msg/JointState'))
-              for _, _, raw in bag_messages(path, names.JOINT_STATES)]
+    stamps = [
+        stamp_ns(decode(raw, 'sensor_msgs/msg/JointState'))
+        for _, _, raw in bag_messages(path, names.JOINT_STATES)
+    ]
     # Real time has no flow control: the plant publishes from its start, before DDS has
     # matched it with the recorder (that can take seconds), so the bag starts where the
     # recorder's first sample was. From there on: no gap, and nothing stamped more than 1 s
     # before the kill is missing.
-    assert all(b - a == 1_000_000 for a, b in zip(stamps, stamps[1:])), 'a gap in the samples'
+    assert all(b - a == 1_000_000 for a, b in itertools.pairwise(stamps)), 'a gap in the samples'
     assert len(stamps) > 2000, len(stamps)
-    assert stamps[-1] >= killed - 1_000_000_000, \
+    assert stamps[-1] >= killed - 1_000_000_000, (
         f'the bag ends {(killed - stamps[-1]) / 1e9:.3f} s before the kill'
+    )
 
 
 @pytest.mark.ros
@@ -532,14 +604,20 @@ def test_recorder_sigterm_closes_the_bag(storage, spawn, tmp_path):
     path = tmp_path / 'bag'
     rec_log, plant_log = tmp_path / 'recorder.log', tmp_path / 'plant.log'
     with open(rec_log, 'w') as f:
-        rec = spawn(recorder_cmd(path, storage=storage), stdout=f, stderr=subprocess.STDOUT,
-                    cwd=REPO)
-    wait_for(lambda: 'recording' in rec_log.read_text(), 60, 'the recorder',
-             [('recorder', rec, rec_log)])
+        rec = spawn(
+            recorder_cmd(path, storage=storage), stdout=f, stderr=subprocess.STDOUT, cwd=REPO
+        )
+    wait_for(
+        lambda: 'recording' in rec_log.read_text(), 60, 'the recorder', [('recorder', rec, rec_log)]
+    )
     with open(plant_log, 'w') as f:
         plant = spawn(plant_cmd(), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
-    wait_for(lambda: first_sample_logged(rec_log), 60, 'the first recorded sample',
-             [('recorder', rec, rec_log), ('plant', plant, plant_log)])
+    wait_for(
+        lambda: first_sample_logged(rec_log),
+        60,
+        'the first recorded sample',
+        [('recorder', rec, rec_log), ('plant', plant, plant_log)],
+    )
     time.sleep(2.5)
     os.kill(rec.pid, signal.SIGTERM)
     assert rec.wait(timeout=30) == 0, tail(rec_log)
@@ -549,7 +627,8 @@ def test_recorder_sigterm_closes_the_bag(storage, spawn, tmp_path):
         count = next(c.msgcount for c in reader.connections if c.topic == names.JOINT_STATES)
     assert count > 1000
     assert sorted(p.name for p in path.iterdir()) == sorted(
-        ['metadata.yaml', f'bag.{"mcap" if storage == "mcap" else "db3"}'])
+        ['metadata.yaml', f'bag.{"mcap" if storage == "mcap" else "db3"}']
+    )
 
 
 # -- bad input --------------------------------------------------------------------------------
@@ -564,15 +643,34 @@ def small_bags(tmp_path):
     w = bag.BagWriter(good, 'mcap', bag.make_custom_data(CONFIG, True)).open()
     w.add_topic(names.JOINT_STATES, bag.TOPIC_TYPES[names.JOINT_STATES])
     for n in range(5000):
-        w.write(names.JOINT_STATES, n * 1_000_000, serialize_message(
-            joint_state_msg(n * 1_000_000, ['joint1', 'joint2'], [n, 0], [0, 0], [0, 0])))
+        w.write(
+            names.JOINT_STATES,
+            n * 1_000_000,
+            serialize_message(
+                joint_state_msg(n * 1_000_000, ['joint1', 'joint2'], [n, 0], [0, 0], [0, 0])
+            ),
+        )
     w.close()
     no_js = tmp_path / 'no_js'
     w = bag.BagWriter(no_js, 'mcap').open()
     w.add_topic(names.PERIOD_REPORT, bag.TOPIC_TYPES[names.PERIOD_REPORT])
-    w.write(names.PERIOD_REPORT, 1, serialize_message(record_to_msg('report', {
-        'period': 1, 'phase': 'base', 'cost': 1.0, 'excess_time_s': 0.0, 't0_s': 0.0,
-        'max_periods': 1})))
+    w.write(
+        names.PERIOD_REPORT,
+        1,
+        serialize_message(
+            record_to_msg(
+                'report',
+                {
+                    'period': 1,
+                    'phase': 'base',
+                    'cost': 1.0,
+                    'excess_time_s': 0.0,
+                    't0_s': 0.0,
+                    'max_periods': 1,
+                },
+            )
+        ),
+    )
     w.close()
     truncated = tmp_path / 'truncated'
     shutil.copytree(good, truncated, symlinks=True)
@@ -582,19 +680,29 @@ def small_bags(tmp_path):
     empty_dir.mkdir()
     a_file = tmp_path / 'notes.txt'
     a_file.write_text('not a bag\n')
-    return dict(good=good, no_js=no_js, truncated=truncated, empty_dir=empty_dir, a_file=a_file,
-                missing=tmp_path / 'missing', storage_file=good / 'good.mcap')
+    return dict(
+        good=good,
+        no_js=no_js,
+        truncated=truncated,
+        empty_dir=empty_dir,
+        a_file=a_file,
+        missing=tmp_path / 'missing',
+        storage_file=good / 'good.mcap',
+    )
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize('case,words', [
-    ('missing', 'does not exist'),
-    ('a_file', 'not a bag'),
-    ('storage_file', 'not a bag'),
-    ('empty_dir', 'no metadata.yaml'),
-    ('truncated', 'truncated'),
-    ('no_js', 'no /joint_states'),
-])
+@pytest.mark.parametrize(
+    'case,words',
+    [
+        ('missing', 'does not exist'),
+        ('a_file', 'not a bag'),
+        ('storage_file', 'not a bag'),
+        ('empty_dir', 'no metadata.yaml'),
+        ('truncated', 'truncated'),
+        ('no_js', 'no /joint_states'),
+    ],
+)
 def test_bad_bags_give_one_line_errors(small_bags, case, words):
     with bag.open_bag(small_bags['good'], require_topics=[names.JOINT_STATES]):
         pass
@@ -608,8 +716,9 @@ def test_bad_bags_give_one_line_errors(small_bags, case, words):
     else:
         with pytest.raises(bag.BagError):
             func(args)
-    func, args = cli_func('ham_rc_learner.cli.play', 'play', str(small_bags[case]),
-                          '--topics', names.JOINT_STATES)
+    func, args = cli_func(
+        'ham_rc_learner.cli.play', 'play', str(small_bags[case]), '--topics', names.JOINT_STATES
+    )
     with pytest.raises(bag.BagError) as info:
         func(args)
     assert one_line(str(info.value))
@@ -622,8 +731,10 @@ def test_repair_of_a_truncated_bag_and_of_non_bags(small_bags):
     assert func(args) == 0
     with bag.open_bag(truncated) as reader:
         assert reader.custom_data[bag.KEY_CONFIG_YAML] == CONFIG.read_text()
-    got = [decode(raw, 'sensor_msgs/msg/JointState').position[0]
-           for _, _, raw in bag_messages(truncated)]
+    got = [
+        decode(raw, 'sensor_msgs/msg/JointState').position[0]
+        for _, _, raw in bag_messages(truncated)
+    ]
     assert got == list(range(len(got)))  # a prefix: what was in the complete chunks
     assert (truncated / 'good.mcap.orig').exists()
     for case in ('missing', 'a_file', 'empty_dir'):
@@ -638,7 +749,7 @@ def test_repair_of_a_truncated_bag_and_of_non_bags(small_bags):
 
 def _recorder_error(cmd: list[str], spawn, tmp_path) -> tuple[int, str]:
     proc = spawn(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO)
-    out, err = proc.communicate(timeout=60)
+    _out, err = proc.communicate(timeout=60)
     return proc.returncode, err
 
 
@@ -649,15 +760,21 @@ def test_unwritable_bag_path_is_refused(spawn, tmp_path):
     a_file.write_text('')
     existing = tmp_path / 'exists'
     existing.mkdir()
-    for path, words in ((a_file / 'bag', 'is not a directory'),
-                        (existing, 'exists already'),
-                        (Path('/proc/ham_rc_bag'), 'cannot create bag')):
+    for path, words in (
+        (a_file / 'bag', 'is not a directory'),
+        (existing, 'exists already'),
+        (Path('/proc/ham_rc_bag'), 'cannot create bag'),
+    ):
         code, err = _recorder_error(recorder_cmd(path), spawn, tmp_path)
         lines = [line for line in err.splitlines() if 'error' in line]
         assert code == 1, err
-        assert len(lines) == 1 and lines[0].startswith('recorder: error:') and words in lines[0], err
+        assert len(lines) == 1 and lines[0].startswith('recorder: error:') and words in lines[0], (
+            err
+        )
     assert not (a_file / 'bag').exists() and list(existing.iterdir()) == []
-    code, err = _recorder_error(recorder_cmd(tmp_path / 'full', min_free_mb='1000000000000.0'), spawn, tmp_path)
+    code, err = _recorder_error(
+        recorder_cmd(tmp_path / 'full', min_free_mb='1000000000000.0'), spawn, tmp_path
+    )
     assert code == 1 and 'MiB free' in err, err
     code, err = _recorder_error(recorder_cmd(tmp_path / 'bad', storage='zip'), spawn, tmp_path)
     assert code == 2 and 'storage' in err, err
@@ -666,8 +783,10 @@ def test_unwritable_bag_path_is_refused(spawn, tmp_path):
 
     for record in (existing, a_file / 'bag'):
         with pytest.raises(bag.BagError) as info:
-            run_experiment(RunOptions(config=CONFIG, out=tmp_path / 'out', sim_time=True,
-                                      record=record), lambda r, n: None)
+            run_experiment(
+                RunOptions(config=CONFIG, out=tmp_path / 'out', sim_time=True, record=record),
+                lambda r, n: None,
+            )
         assert one_line(str(info.value))
     assert not (tmp_path / 'out').exists()
 
@@ -677,14 +796,17 @@ def tiny_disk(tmp_path):
     """A 2 MiB tmpfs (root only); skipped where mounting is not allowed."""
     mount = tmp_path / 'tiny'
     mount.mkdir()
-    done = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
-                          capture_output=True)
+    done = subprocess.run(
+        ['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
+        capture_output=True,
+        check=False,
+    )
     if done.returncode != 0:
         pytest.skip('cannot mount a tmpfs here (needs root)')
     try:
         yield mount
     finally:
-        subprocess.run(['umount', '-l', str(mount)], capture_output=True)
+        subprocess.run(['umount', '-l', str(mount)], capture_output=True, check=False)
 
 
 @pytest.mark.ros
@@ -694,14 +816,18 @@ def test_disk_full_stops_cleanly(tiny_disk, spawn, tmp_path):
     path = tiny_disk / 'bag'
     rec_log, plant_log = tmp_path / 'recorder.log', tmp_path / 'plant.log'
     with open(rec_log, 'w') as f:
-        rec = spawn(recorder_cmd(path, min_free_mb=1.4), stdout=f, stderr=subprocess.STDOUT,
-                    cwd=REPO)
-    wait_for(lambda: 'recording' in rec_log.read_text(), 60, 'the recorder',
-             [('recorder', rec, rec_log)])
+        rec = spawn(
+            recorder_cmd(path, min_free_mb=1.4), stdout=f, stderr=subprocess.STDOUT, cwd=REPO
+        )
+    wait_for(
+        lambda: 'recording' in rec_log.read_text(), 60, 'the recorder', [('recorder', rec, rec_log)]
+    )
     with open(plant_log, 'w') as f:
         spawn(plant_cmd(), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
     assert rec.wait(timeout=120) == 1, tail(rec_log)
-    errors = [line for line in rec_log.read_text().splitlines() if line.startswith('recorder: error')]
+    errors = [
+        line for line in rec_log.read_text().splitlines() if line.startswith('recorder: error')
+    ]
     assert len(errors) == 1 and 'MiB free' in errors[0], rec_log.read_text()
     with bag.open_bag(path, require_topics=[names.JOINT_STATES]) as reader:
         count = next(c.msgcount for c in reader.connections if c.topic == names.JOINT_STATES)

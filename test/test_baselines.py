@@ -1,7 +1,10 @@
-"""The Arimoto-type PD learning law of ham_rc_learner.core.baselines, in the repetitive framework."""
+"""The Arimoto-type PD learning law of ham_rc_learner.core.baselines, in the repetitive
+framework."""
 
 from __future__ import annotations
 
+import itertools
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +36,12 @@ def test_update_is_u_plus_pd_of_the_error_one_sample_ahead() -> None:
     e1, e2 = 3.0 * t[ahead], t[ahead] ** 2
     np.testing.assert_allclose(out[:, 0], 1.0 + 2.0 * e1 + 0.5 * 3.0, rtol=1e-12, atol=1e-12)
     inside = ahead < n - 1
-    np.testing.assert_allclose(out[inside, 1], -1.0 + 5.0 * e2[inside] + 0.1 * 2.0 * t[ahead][inside],
-                               rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(
+        out[inside, 1],
+        -1.0 + 5.0 * e2[inside] + 0.1 * 2.0 * t[ahead][inside],
+        rtol=1e-9,
+        atol=1e-12,
+    )
     # past the end the last sample is held
     np.testing.assert_array_equal(out[-1], out[-2])
 
@@ -64,10 +71,10 @@ def test_tracking_run_reduces_the_cost_with_the_twin_bookkeeping() -> None:
     costs = [r.cost for r in result.reports]
     assert [r.period for r in result.reports] == [1, 2, 3, 4, 5]
     assert all(r.phase is Phase.BASE for r in result.reports)
-    assert all(b < a for a, b in zip(costs, costs[1:]))
+    assert all(b < a for a, b in itertools.pairwise(costs))
     assert costs[-1] < costs[0] / 100
     assert result.frozen_at is None
-    for a, b in zip(result.reports, result.reports[1:]):
+    for a, b in pairwise(result.reports):
         assert b.t0_s == pytest.approx(a.t0_s + config.period_s + a.excess_time_s, abs=1e-9)
     # period 1 plays ū ≡ 0 from the initial rest, as in the twin
     np.testing.assert_array_equal(result.inputs[1], 0.0)

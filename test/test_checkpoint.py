@@ -42,8 +42,9 @@ def _drive(procedure, learner, plan, outputs, periods):
         u = learner.input_for(plan)
         y = outputs(plan.period, u)
         cost = learner.record(plan.period, y)
-        procedure.on_rest(plan.period, plan.period * 5.0, plan.period * 5.0 + 4.0,
-                          plan.period * 5.0 + 4.5)
+        procedure.on_rest(
+            plan.period, plan.period * 5.0, plan.period * 5.0 + 4.0, plan.period * 5.0 + 4.5
+        )
         seen.append((plan, u.copy(), cost))
         plan = procedure.on_period_result(PeriodResult(plan.period, cost, True))
         if plan is None:
@@ -73,14 +74,17 @@ def test_saved_and_restored_experiment_continues_identically(tmp_path: Path) -> 
     memory, arrays = learner_a.state_dict()
     ckpt = Checkpoint("learner", {"mode": "tracking"}, {"memory": memory}, arrays)
     save_checkpoint(tmp_path / "learner.json", ckpt)
-    save_checkpoint(tmp_path / "supervisor.json",
-                    Checkpoint("supervisor", {}, {"procedure": proc_a.state_dict()}))
+    save_checkpoint(
+        tmp_path / "supervisor.json",
+        Checkpoint("supervisor", {}, {"procedure": proc_a.state_dict()}),
+    )
 
     learner_b = ReversalLearner(config.cost(), config.n_samples)
     saved = load_checkpoint(tmp_path / "learner.json", "learner")
     learner_b.load_state_dict(saved.state["memory"], saved.arrays)
     proc_b = RepetitiveProcedure.from_state_dict(
-        load_checkpoint(tmp_path / "supervisor.json", "supervisor").state["procedure"])
+        load_checkpoint(tmp_path / "supervisor.json", "supervisor").state["procedure"]
+    )
     assert proc_b.history == proc_a.history
 
     _, rest_a = _drive(proc_a, learner_a, plan, outputs, 10)
@@ -121,14 +125,42 @@ BAD_FILES = {
     "pickle": (lambda p: p.write_bytes(pickle.dumps({"procedure": 1})), "not JSON.*pickle"),
     "truncated": (lambda p: p.write_text('{"format": "ham_rc checkpoint", "vers'), "not JSON"),
     "foreign JSON": (lambda p: p.write_text('{"hello": 1}'), "not a ham_rc checkpoint"),
-    "newer version": (lambda p: p.write_text('{"format": "ham_rc checkpoint", "version": 9}'),
-                      "version 9"),
-    "other kind": (lambda p: p.write_text(json.dumps(
-        {"format": "ham_rc checkpoint", "version": 1, "kind": "supervisor", "config": {},
-         "state": {}, "generation": 1, "arrays": None})), "'supervisor' checkpoint"),
-    "missing arrays": (lambda p: p.write_text(json.dumps(
-        {"format": "ham_rc checkpoint", "version": 1, "kind": "learner", "config": {},
-         "state": {}, "generation": 1, "arrays": "gone.npz"})), "gone.npz cannot be read"),
+    "newer version": (
+        lambda p: p.write_text('{"format": "ham_rc checkpoint", "version": 9}'),
+        "version 9",
+    ),
+    "other kind": (
+        lambda p: p.write_text(
+            json.dumps(
+                {
+                    "format": "ham_rc checkpoint",
+                    "version": 1,
+                    "kind": "supervisor",
+                    "config": {},
+                    "state": {},
+                    "generation": 1,
+                    "arrays": None,
+                }
+            )
+        ),
+        "'supervisor' checkpoint",
+    ),
+    "missing arrays": (
+        lambda p: p.write_text(
+            json.dumps(
+                {
+                    "format": "ham_rc checkpoint",
+                    "version": 1,
+                    "kind": "learner",
+                    "config": {},
+                    "state": {},
+                    "generation": 1,
+                    "arrays": "gone.npz",
+                }
+            )
+        ),
+        "gone.npz cannot be read",
+    ),
 }
 
 
@@ -148,8 +180,9 @@ def test_damaged_memory_is_refused() -> None:
     config = load_config(CONFIG)
     learner = ReversalLearner(config.cost(), config.n_samples)
     with pytest.raises(LearnerError, match="shape"):
-        learner.load_state_dict({"inputs": [1], "outputs": [], "plan": None},
-                                {"u_1": np.zeros((3, 2))})
+        learner.load_state_dict(
+            {"inputs": [1], "outputs": [], "plan": None}, {"u_1": np.zeros((3, 2))}
+        )
     with pytest.raises(LearnerError, match="damaged"):
         learner.load_state_dict({"inputs": [1], "outputs": [], "plan": None}, {})
 
@@ -170,14 +203,31 @@ def test_resume_with_another_config_is_refused_before_anything_starts(tmp_path: 
     out = tmp_path / "run"
     (out / "checkpoints").mkdir(parents=True)
     values = node_parameters(CONFIG, "supervisor")
-    save_checkpoint(out / "checkpoints" / "supervisor.json",
-                    Checkpoint("supervisor", startup_config(values), {"procedure": {}}))
+    save_checkpoint(
+        out / "checkpoints" / "supervisor.json",
+        Checkpoint("supervisor", startup_config(values), {"procedure": {}}),
+    )
     other = tmp_path / "other.yaml"
     other.write_text(CONFIG.read_text().replace("gain: 5000.0", "gain: 4000.0"))
     result = subprocess.run(
-        [sys.executable, "-m", "ham_rc_learner.cli", "run", str(other), "--out", str(out),
-         "--sim-time", "--resume", "--timeout", "30"],
-        capture_output=True, text=True, timeout=60)
+        [
+            sys.executable,
+            "-m",
+            "ham_rc_learner.cli",
+            "run",
+            str(other),
+            "--out",
+            str(out),
+            "--sim-time",
+            "--resume",
+            "--timeout",
+            "30",
+        ],
+        capture_output=True,
+        text=True,
+        check=False,  # the test reads the return code
+        timeout=60,
+    )
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "gain: 5000.0 → 4000.0" in lines[0], result.stderr

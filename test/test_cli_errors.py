@@ -24,8 +24,14 @@ BAD_OUT = {
 
 
 def ham_rc(*args: str | Path, timeout: float = 60) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ham_rc_learner.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, cwd=REPO)
+    return subprocess.run(
+        [sys.executable, "-m", "ham_rc_learner.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        check=False,  # the test reads the return code
+        timeout=timeout,
+        cwd=REPO,
+    )
 
 
 def assert_one_line_error(result: subprocess.CompletedProcess[str], pattern: str) -> None:
@@ -50,23 +56,27 @@ def test_bad_out_is_refused_before_anything_starts(verb: str, case: str, tmp_pat
 
 @pytest.mark.parametrize("case", sorted(BAD_OUT))
 def test_bad_record_path_is_refused(case: str, tmp_path: Path) -> None:
-    bag, pattern = BAD_OUT[case]
+    bag, _pattern = BAD_OUT[case]
     if case != "an existing file":
         bag = bag / "bag" if case == "not writable" else bag
-    result = ham_rc("run", CONFIG, "--out", tmp_path / "run", "--sim-time", "--record", bag,
-                    "--timeout", "20")
+    result = ham_rc(
+        "run", CONFIG, "--out", tmp_path / "run", "--sim-time", "--record", bag, "--timeout", "20"
+    )
     assert "Traceback" not in result.stderr and result.returncode == 2, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert not (tmp_path / "run" / "logs").exists(), "no node was started"
 
 
-@pytest.mark.parametrize("args,pattern", [
-    (["play", "/nowhere/bag"], "no such bag"),
-    (["play", FILE], "not a bag"),
-    (["bag", "info", FILE], "not a bag"),
-    (["bag", "repair", "/nowhere/bag"], "no such bag"),
-    (["simulate", "/nowhere.yaml", "--out", "/tmp/x"], "cannot read"),
-    (["run", FILE, "--out", "/tmp/x"], "README.md"),
-])
+@pytest.mark.parametrize(
+    "args,pattern",
+    [
+        (["play", "/nowhere/bag"], "no such bag"),
+        (["play", FILE], "not a bag"),
+        (["bag", "info", FILE], "not a bag"),
+        (["bag", "repair", "/nowhere/bag"], "no such bag"),
+        (["simulate", "/nowhere.yaml", "--out", "/tmp/x"], "cannot read"),
+        (["run", FILE, "--out", "/tmp/x"], "README.md"),
+    ],
+)
 def test_other_bad_input_is_one_line(args: list, pattern: str) -> None:
     assert_one_line_error(ham_rc(*args), pattern)

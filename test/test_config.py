@@ -83,14 +83,14 @@ def test_bad_values_rejected_naming_the_key(tmp_path: Path, section, key, value,
 def test_optimal_mode_needs_its_weights(tmp_path: Path) -> None:
     tree = tracking_tree()
     tree["/**"]["ros__parameters"]["mode"] = "optimal"
-    with pytest.raises(ConfigError, match="optimal.k_d"):
+    with pytest.raises(ConfigError, match=r"optimal.k_d"):
         load_config(write(tmp_path, tree))
 
 
 def test_via_poses_must_match_via_times(tmp_path: Path) -> None:
     tree = yaml.safe_load((CONFIG_DIR / "optimal.yaml").read_text())
     tree["/**"]["ros__parameters"]["optimal"]["via_poses"] = [0.0, 0.0, 1.0]
-    with pytest.raises(ConfigError, match="optimal.via_poses"):
+    with pytest.raises(ConfigError, match=r"optimal.via_poses"):
         load_config(write(tmp_path, tree))
 
 

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import json
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -47,8 +48,9 @@ def update_effects(result, count: int) -> list[tuple[float, float]]:
     while len(effects) < count and phases.get(p + 1) is Phase.PERTURBED and p + 2 in phases:
         y, y_pert, y_next = (result.outputs[q] for q in (p, p + 1, p + 2))
         g = reverse(y_pert - y) / eps
-        effects.append((inner(cost.output_gradient(y), y_next - y, rate),
-                        -gain * inner(g, g, rate)))
+        effects.append(
+            (inner(cost.output_gradient(y), y_next - y, rate), -gain * inner(g, g, rate))
+        )
         p += 2
     assert len(effects) == count
     return effects
@@ -56,7 +58,7 @@ def update_effects(result, count: int) -> list[tuple[float, float]]:
 
 def test_tracking_first_update_follows_the_measured_gradient(tracking) -> None:
     """From rest (both periods start at the origin) the reversal gradient is exact."""
-    (measured, predicted), = update_effects(tracking, 1)
+    ((measured, predicted),) = update_effects(tracking, 1)
     assert measured < 0
     assert measured == pytest.approx(predicted, rel=0.01)
 
@@ -93,8 +95,10 @@ def test_tracking_excess_time_settles_after_freeze(tracking) -> None:
 
 def test_tracking_periods_are_sample_exact(tracking) -> None:
     rate = tracking.config.rate_hz
-    for a, b in zip(tracking.reports, tracking.reports[1:]):
-        assert b.t0_s == pytest.approx(a.t0_s + tracking.config.period_s + a.excess_time_s, abs=1e-9)
+    for a, b in pairwise(tracking.reports):
+        assert b.t0_s == pytest.approx(
+            a.t0_s + tracking.config.period_s + a.excess_time_s, abs=1e-9
+        )
         assert abs(b.t0_s * rate - round(b.t0_s * rate)) < 1e-6
 
 
@@ -120,7 +124,8 @@ def test_simulate_command_writes_outputs(tmp_path: Path, capsys) -> None:
     assert [r.period for r in reports] == list(range(1, 61))
     summary = json.loads((out / "summary.json").read_text())
     assert summary["periods"] == 60 and summary["frozen_at"] == reports[-1].period - sum(
-        r.phase is Phase.FROZEN for r in reports)
+        r.phase is Phase.FROZEN for r in reports
+    )
     assert summary["initial_cost"] == reports[0].cost
     with np.load(out / "trajectories.npz") as data:
         assert data["y_1"].shape == (4000, 2) and data["reference"].shape == (4000, 2)

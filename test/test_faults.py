@@ -17,6 +17,7 @@
 No test here turns a failure into a pass: what is fixed is asserted. After each test, and at
 the end of the module, no process started here may be left (see ``_leftovers_*``).
 """
+
 from __future__ import annotations
 
 import json
@@ -34,13 +35,15 @@ from typing import Any
 import numpy as np
 import pytest
 import rclpy
+from conftest import start_process, stop_process_group
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+from ros_domain import reserve_domains
+from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener, node_cmd, tail, wait_until
 
-from conftest import start_process, stop_process_group
 from ham_rc_learner.core.checkpoint import load_checkpoint
 from ham_rc_learner.core.config import config_from_parameters, load_config
 from ham_rc_learner.core.memory import ReversalLearner
@@ -54,8 +57,6 @@ from ham_rc_msgs_py.conversions import (
     feedforward_to_msg,
     record_from_msg,
 )
-from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener, node_cmd, tail, wait_until
-from ros_domain import reserve_domains
 
 SUPERVISOR = names.SUPERVISOR_NODE
 #: Wall-clock allowance for one sim-time period (4 s + rest ≈ 0.7 s on 2 cores), generous.
@@ -143,6 +144,7 @@ def _leftovers_test(_leftovers_module):
 # ------------------------------------------------------------------------------------------
 # helpers
 
+
 class FaultListener(StackListener):
     """StackListener plus plant events, feed-forwards and joint states.
 
@@ -151,8 +153,9 @@ class FaultListener(StackListener):
     and service responses never queue behind them.
     """
 
-    def __init__(self, *args: Any, samples: bool = False, feedforward: bool = False,
-                 **kwargs: Any) -> None:
+    def __init__(
+        self, *args: Any, samples: bool = False, feedforward: bool = False, **kwargs: Any
+    ) -> None:
         super().__init__(*args, **kwargs)
         self.want_samples = samples
         self.want_feedforward = feedforward
@@ -162,29 +165,36 @@ class FaultListener(StackListener):
         self.feedforwards: dict[int, Feedforward] = {}
         self._go = threading.Event()
 
-    def __enter__(self) -> 'FaultListener':
+    def __enter__(self) -> FaultListener:
+        from sensor_msgs.msg import JointState
+
         from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
         from ham_rc_msgs.msg import PlantEvent
-        from sensor_msgs.msg import JointState
 
         super().__enter__()
         try:
-            self.node.create_subscription(PlantEvent, names.PLANT_EVENTS, self._on_event,
-                                          qos.REPORTS)
+            self.node.create_subscription(
+                PlantEvent, names.PLANT_EVENTS, self._on_event, qos.REPORTS
+            )
             if self.want_samples:
                 self._samples_ctx = Context()
-                rclpy.init(args=[], context=self._samples_ctx,
-                           signal_handler_options=SignalHandlerOptions.NO)
+                rclpy.init(
+                    args=[],
+                    context=self._samples_ctx,
+                    signal_handler_options=SignalHandlerOptions.NO,
+                )
                 self._samples_node = Node(f'{self.name}_samples', context=self._samples_ctx)
-                self._samples_node.create_subscription(JointState, names.JOINT_STATES,
-                                                       self._on_sample, qos.SAMPLES)
+                self._samples_node.create_subscription(
+                    JointState, names.JOINT_STATES, self._on_sample, qos.SAMPLES
+                )
                 self._samples_executor = SingleThreadedExecutor(context=self._samples_ctx)
                 self._samples_executor.add_node(self._samples_node)
                 self._samples_thread = threading.Thread(target=self._spin_samples, daemon=True)
                 self._samples_thread.start()
             if self.want_feedforward:
-                self.node.create_subscription(FeedforwardMsg, names.FEEDFORWARD, self._on_ff,
-                                              qos.REPORTS)
+                self.node.create_subscription(
+                    FeedforwardMsg, names.FEEDFORWARD, self._on_ff, qos.REPORTS
+                )
         except BaseException:
             self._go.set()
             self.__exit__(None, None, None)
@@ -200,7 +210,7 @@ class FaultListener(StackListener):
         while self._samples_ctx.ok():
             try:
                 self._samples_executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - shutdown races
+            except Exception:
                 if not self._samples_ctx.ok():
                     return
                 raise
@@ -227,8 +237,9 @@ class FaultListener(StackListener):
         with self.lock:
             if len(values) != 6 or not all(math.isfinite(v) for v in values):
                 self.nonfinite.append(msg)
-            self.samples.append((stamp, tuple(msg.position), tuple(msg.velocity),
-                                 tuple(msg.effort)))
+            self.samples.append(
+                (stamp, tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
+            )
 
     def _on_ff(self, msg: Any) -> None:
         try:
@@ -249,8 +260,10 @@ class FaultListener(StackListener):
     def samples_by_index(self, epoch_ns: int, rate_hz: float) -> dict[int, tuple]:
         with self.lock:
             samples = list(self.samples)
-        return {round((s - epoch_ns) * rate_hz / 1e9): (np.array(q), np.array(v), np.array(e))
-                for s, q, v, e in samples}
+        return {
+            round((s - epoch_ns) * rate_hz / 1e9): (np.array(q), np.array(v), np.array(e))
+            for s, q, v, e in samples
+        }
 
 
 @pytest.fixture
@@ -266,8 +279,12 @@ def launch(spawn, tmp_path):
         counts[exe] = counts.get(exe, 0) + 1
         log = tmp_path / f'{exe}.{counts[exe]}.log'
         with open(log, 'w') as out:
-            proc = spawn(node_cmd(exe, CONFIG, sim_time, **overrides), stdout=out,
-                         stderr=subprocess.STDOUT, cwd=REPO)
+            proc = spawn(
+                node_cmd(exe, CONFIG, sim_time, **overrides),
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                cwd=REPO,
+            )
         procs.append((exe, proc, log))
         return proc
 
@@ -319,6 +336,7 @@ def rel_diff(a: float, b: float) -> float:
 # ------------------------------------------------------------------------------------------
 # 1. bad parameters via SetParameters
 
+
 @pytest.fixture(scope='class')
 def idle_stack(tmp_path_factory):
     """Plant, learner and an idle supervisor (autostart false, 6 periods), sim time.
@@ -330,16 +348,27 @@ def idle_stack(tmp_path_factory):
     env = dict(os.environ, **{SCOPE_VAR: 'class'})
     procs = []
     try:
-        for exe, overrides in (('plant', {}), ('learner', {}),
-                               ('supervisor', {'autostart': False, 'max_periods': 6})):
+        for exe, overrides in (
+            ('plant', {}),
+            ('learner', {}),
+            ('supervisor', {'autostart': False, 'max_periods': 6}),
+        ):
             log = logs / f'{exe}.log'
             with open(log, 'w') as out:
-                proc = start_process(node_cmd(exe, **overrides), env, stdout=out,
-                                     stderr=subprocess.STDOUT, cwd=REPO)
+                proc = start_process(
+                    node_cmd(exe, **overrides), env, stdout=out, stderr=subprocess.STDOUT, cwd=REPO
+                )
             procs.append((exe, proc, log))
         with FaultListener(procs=procs) as ros:
-            ros.wait(lambda: ros.state() == 'idle' and ros.count_publishers(names.PERIOD_RESULT)
-                     and ros.count_publishers(names.PLANT_EVENTS), STARTUP_S, 'the idle stack')
+            ros.wait(
+                lambda: (
+                    ros.state() == 'idle'
+                    and ros.count_publishers(names.PERIOD_RESULT)
+                    and ros.count_publishers(names.PLANT_EVENTS)
+                ),
+                STARTUP_S,
+                'the idle stack',
+            )
             yield ros
     finally:
         for _, proc, _ in procs:
@@ -412,8 +441,9 @@ class TestBadParameters:
     """Refusals on a live stack, then the run, which must equal the undisturbed twin."""
 
     @pytest.mark.timeout(60)
-    @pytest.mark.parametrize('node,name,value,reason', BAD_PARAMETERS,
-                             ids=[_case_id(c) for c in BAD_PARAMETERS])
+    @pytest.mark.parametrize(
+        'node,name,value,reason', BAD_PARAMETERS, ids=[_case_id(c) for c in BAD_PARAMETERS]
+    )
     def test_refused_with_reason_and_unchanged(self, idle_stack, node, name, value, reason):
         ros = idle_stack
         declared = name != 'no_such_parameter'
@@ -433,11 +463,15 @@ class TestBadParameters:
         from rcl_interfaces.srv import SetParametersAtomically
 
         ros = idle_stack
-        request = SetParametersAtomically.Request(parameters=[
-            Parameter('gain', value=2500.0).to_parameter_msg(),
-            Parameter('epsilon', value=math.nan).to_parameter_msg()])
-        result = ros.call(SetParametersAtomically, f'/{SUPERVISOR}/set_parameters_atomically',
-                          request).result
+        request = SetParametersAtomically.Request(
+            parameters=[
+                Parameter('gain', value=2500.0).to_parameter_msg(),
+                Parameter('epsilon', value=math.nan).to_parameter_msg(),
+            ]
+        )
+        result = ros.call(
+            SetParametersAtomically, f'/{SUPERVISOR}/set_parameters_atomically', request
+        ).result
         assert result.successful is False and 'epsilon' in result.reason, result.reason
         assert ros.get_parameters(SUPERVISOR, 'gain', 'epsilon') == [BASE['gain'], BASE['epsilon']]
         assert ros.status()['gain'] == BASE['gain']
@@ -452,45 +486,101 @@ class TestBadParameters:
 
         ros = idle_stack
         status_before = ros.status()
-        plan = dict(period=1, phase=PeriodPlan.PHASE_BASE, action=PeriodPlan.ACTION_INITIAL,
-                    gain=0.0, epsilon=1.0, error_bound=0.02)
+        plan = dict(
+            period=1,
+            phase=PeriodPlan.PHASE_BASE,
+            action=PeriodPlan.ACTION_INITIAL,
+            gain=0.0,
+            epsilon=1.0,
+            error_bound=0.02,
+        )
         event = dict(period=1, rate_hz=1000.0, n_samples=N)
         cases = [  # (message, topic, text of the warning, nodes that warn)
-            (PlantEvent(kind=9, **event), names.PLANT_EVENTS, 'plant event kind 9 unknown',
-             ('learner', 'supervisor')),
-            (PlantEvent(kind=PlantEvent.PERIOD_STARTED, **{**event, 'rate_hz': 0.0}),
-             names.PLANT_EVENTS, 'period_started.rate_hz: must be a positive number',
-             ('learner', 'supervisor')),
-            (PlantEvent(kind=PlantEvent.REST_ENDED, **{**event, 'period': 0}),
-             names.PLANT_EVENTS, 'rest_ended.period: must be a period >= 1, got 0',
-             ('learner', 'supervisor')),
-            (PeriodPlan(**{**plan, 'phase': 7}), names.PLAN, 'plan.phase: unknown code 7',
-             ('learner',)),
-            (PeriodPlan(**{**plan, 'action': 9}), names.PLAN, 'plan.action: unknown code 9',
-             ('learner',)),
-            (PeriodPlan(**{**plan, 'period': 0}), names.PLAN, 'plan.period: must be a period',
-             ('learner',)),
-            (PeriodPlan(**{**plan, 'epsilon': math.nan}), names.PLAN,
-             'plan.epsilon: must be a positive number, got nan', ('learner',)),
-            (PeriodPlan(**{**plan, 'error_bound': -0.02}), names.PLAN,
-             'plan.error_bound: must be a positive number, got -0.02', ('learner',)),
-            (PeriodResult(period=1, cost=math.nan, complete=True, samples=N),
-             names.PERIOD_RESULT, 'cost None but complete True', ('supervisor',)),
-            (PeriodResult(period=1, cost=0.5, complete=False, samples=3),
-             names.PERIOD_RESULT, 'cost 0.5 but complete False', ('supervisor',)),
-            (PeriodResult(period=0, cost=0.5, complete=True, samples=N),
-             names.PERIOD_RESULT, 'result.period: must be a period >= 1', ('supervisor',)),
+            (
+                PlantEvent(kind=9, **event),
+                names.PLANT_EVENTS,
+                'plant event kind 9 unknown',
+                ('learner', 'supervisor'),
+            ),
+            (
+                PlantEvent(kind=PlantEvent.PERIOD_STARTED, **{**event, 'rate_hz': 0.0}),
+                names.PLANT_EVENTS,
+                'period_started.rate_hz: must be a positive number',
+                ('learner', 'supervisor'),
+            ),
+            (
+                PlantEvent(kind=PlantEvent.REST_ENDED, **{**event, 'period': 0}),
+                names.PLANT_EVENTS,
+                'rest_ended.period: must be a period >= 1, got 0',
+                ('learner', 'supervisor'),
+            ),
+            (
+                PeriodPlan(**{**plan, 'phase': 7}),
+                names.PLAN,
+                'plan.phase: unknown code 7',
+                ('learner',),
+            ),
+            (
+                PeriodPlan(**{**plan, 'action': 9}),
+                names.PLAN,
+                'plan.action: unknown code 9',
+                ('learner',),
+            ),
+            (
+                PeriodPlan(**{**plan, 'period': 0}),
+                names.PLAN,
+                'plan.period: must be a period',
+                ('learner',),
+            ),
+            (
+                PeriodPlan(**{**plan, 'epsilon': math.nan}),
+                names.PLAN,
+                'plan.epsilon: must be a positive number, got nan',
+                ('learner',),
+            ),
+            (
+                PeriodPlan(**{**plan, 'error_bound': -0.02}),
+                names.PLAN,
+                'plan.error_bound: must be a positive number, got -0.02',
+                ('learner',),
+            ),
+            (
+                PeriodResult(period=1, cost=math.nan, complete=True, samples=N),
+                names.PERIOD_RESULT,
+                'cost None but complete True',
+                ('supervisor',),
+            ),
+            (
+                PeriodResult(period=1, cost=0.5, complete=False, samples=3),
+                names.PERIOD_RESULT,
+                'cost 0.5 but complete False',
+                ('supervisor',),
+            ),
+            (
+                PeriodResult(period=0, cost=0.5, complete=True, samples=N),
+                names.PERIOD_RESULT,
+                'result.period: must be a period >= 1',
+                ('supervisor',),
+            ),
         ]
-        pubs = {topic: ros.node.create_publisher(type(msg), topic, qos.CONTROL)
-                for msg, topic, _, _ in cases}
+        pubs = {
+            topic: ros.node.create_publisher(type(msg), topic, qos.CONTROL)
+            for msg, topic, _, _ in cases
+        }
         logs = {name: log for name, _, log in ros.procs}
         for msg, topic, text, nodes in cases:
-            ros.wait(lambda p=pubs[topic], k=len(nodes): p.get_subscription_count() >= k,
-                     STARTUP_S, f'subscribers of {topic}')
+            ros.wait(
+                lambda p=pubs[topic], k=len(nodes): p.get_subscription_count() >= k,  # noqa: B008 - binds this case's count
+                STARTUP_S,
+                f'subscribers of {topic}',
+            )
             pubs[topic].publish(msg)
             for node in nodes:
-                ros.wait(lambda n=node, s=text: s in Path(logs[n]).read_text(), 10.0,
-                         f'{node} warning "{text}"')
+                ros.wait(
+                    lambda n=node, s=text: s in Path(logs[n]).read_text(),
+                    10.0,
+                    f'{node} warning "{text}"',
+                )
         for pub in pubs.values():
             ros.node.destroy_publisher(pub)
         assert ros.status() == status_before and not ros.all_plans()
@@ -505,11 +595,13 @@ class TestBadParameters:
         assert ros.trigger(f'/{SUPERVISOR}/start').success
         ros.wait_report(1, STARTUP_S)
         # More refusals while it runs, on every node: still nothing may change.
-        for node, name, value, reason in (('supervisor', 'gain', math.nan, 'gain'),
-                                          ('supervisor', 'error_bound', -1.0, 'error_bound'),
-                                          ('supervisor', 'max_periods', 0, 'max_periods'),
-                                          ('plant', 'rate_hz', 2000.0, 'read-only'),
-                                          ('learner', 'mode', 'optimal', 'read-only')):
+        for node, name, value, reason in (
+            ('supervisor', 'gain', math.nan, 'gain'),
+            ('supervisor', 'error_bound', -1.0, 'error_bound'),
+            ('supervisor', 'max_periods', 0, 'max_periods'),
+            ('plant', 'rate_hz', 2000.0, 'read-only'),
+            ('learner', 'mode', 'optimal', 'read-only'),
+        ):
             [result] = ros.set_parameters(node, **{name: value})
             assert not result.successful and reason in result.reason, (node, name, result.reason)
         ros.wait(lambda: len(ros.reports) >= n, n * PERIOD_WALL_S, f'{n} reports')
@@ -563,14 +655,26 @@ BAD_FEEDFORWARD = [
     ('too many samples', _ff(2, np.zeros((N + 1, 2))), f'n_samples {N + 1}, expected {N}', 0),
     ('three joints', _ff(2, np.zeros((N, 3))), "for joints ['joint1', 'joint2', 'joint3']", 0),
     ('one joint', _ff(2, np.zeros((N, 1))), "for joints ['joint1'], expected", 0),
-    ('other joint names', _ff(2, np.zeros((N, 2)), joint_names=('shoulder', 'elbow')),
-     "for joints ['shoulder', 'elbow'], expected ['joint1', 'joint2']", 0),
-    ('joints swapped', _ff(2, np.zeros((N, 2)), joint_names=('joint2', 'joint1')),
-     "for joints ['joint2', 'joint1']", 0),
+    (
+        'other joint names',
+        _ff(2, np.zeros((N, 2)), joint_names=('shoulder', 'elbow')),
+        "for joints ['shoulder', 'elbow'], expected ['joint1', 'joint2']",
+        0,
+    ),
+    (
+        'joints swapped',
+        _ff(2, np.zeros((N, 2)), joint_names=('joint2', 'joint1')),
+        "for joints ['joint2', 'joint1']",
+        0,
+    ),
     ('no joints', _raw_ff(joint_names=[], effort=[]), 'names no joints', 0),
     ('a joint twice', _raw_ff(joint_names=['joint1', 'joint1']), 'repeats a joint name', 0),
-    ('effort short', _raw_ff(effort=[0.0] * (2 * N - 1)),
-     f'{2 * N - 1} effort values, expected n_samples × joints = {N} × 2', 0),
+    (
+        'effort short',
+        _raw_ff(effort=[0.0] * (2 * N - 1)),
+        f'{2 * N - 1} effort values, expected n_samples × joints = {N} × 2',
+        0,
+    ),
     ('effort long', _raw_ff(effort=[0.0] * (2 * N + 2)), f'{2 * N + 2} effort values', 0),
     ('empty', _raw_ff(effort=[]), '0 effort values', 0),
     ('n_samples 0', _raw_ff(n_samples=0, effort=[]), 'n_samples 0, expected', 0),
@@ -595,8 +699,11 @@ def test_bad_feedforward_refused_plant_keeps_publishing(launch, policy):
     with FaultListener(procs=launch.procs, samples=True) as ros:
         launch('plant', sim_time=False, input_limit=f'[{LIMIT}, {LIMIT}]', input_policy=policy)
         pub = ros.node.create_publisher(FeedforwardMsg, names.FEEDFORWARD, qos.CONTROL)
-        ros.wait(lambda: len(ros.samples) >= 50 and pub.get_subscription_count() >= 1, STARTUP_S,
-                 'joint states and the plant subscribed to the feed-forward')
+        ros.wait(
+            lambda: len(ros.samples) >= 50 and pub.get_subscription_count() >= 1,
+            STARTUP_S,
+            'joint states and the plant subscribed to the feed-forward',
+        )
 
         def send(msg, what, kind='input_rejected'):
             """Publish; return the event of ``kind`` it caused (one message at a time, so
@@ -614,8 +721,11 @@ def test_bad_feedforward_refused_plant_keeps_publishing(launch, policy):
         # Beyond input_limit: clipped and played (its own event kind, not a rejection), or
         # refused (a well-formed input that will not play: input_refused, a fault; then a good
         # one is played).
-        fields = send(_ff(2, np.full((N, 2), 2 * LIMIT)), 'an input beyond the limit',
-                      'input_clipped' if policy == 'clip' else 'input_refused')
+        fields = send(
+            _ff(2, np.full((N, 2), 2 * LIMIT)),
+            'an input beyond the limit',
+            'input_clipped' if policy == 'clip' else 'input_refused',
+        )
         assert fields['period'] == 2, fields
         if policy == 'clip':
             assert f'clipped to input_limit [{LIMIT}, {LIMIT}] (policy clip)' == fields['reason']
@@ -644,8 +754,9 @@ def test_bad_feedforward_refused_plant_keeps_publishing(launch, policy):
         for n in before + during:
             q, v, effort = samples[n]
             ubar = played if n >= s0 else 0.0
-            np.testing.assert_allclose(effort + KP * q + KD * v, [ubar, ubar], rtol=0,
-                                       atol=1e-9, err_msg=f'sample {n}')
+            np.testing.assert_allclose(
+                effort + KP * q + KD * v, [ubar, ubar], rtol=0, atol=1e-9, err_msg=f'sample {n}'
+            )
         assert not ros.nonfinite, f'{len(ros.nonfinite)} joint states with NaN/inf'
         assert_alive(launch.procs)
         assert_no_traceback(launch.procs)
@@ -653,6 +764,7 @@ def test_bad_feedforward_refused_plant_keeps_publishing(launch, policy):
 
 # ------------------------------------------------------------------------------------------
 # 3. divergence: the watchdog, the supervisor's fault, and replay after `start`
+
 
 @pytest.mark.ros
 @pytest.mark.timeout(120)
@@ -671,9 +783,11 @@ def test_divergent_gain_trips_watchdog_fault_then_frozen_replay(launch):
         [result] = ros.set_parameters(SUPERVISOR, gain=5e6)
         assert result.successful, result.reason
         ros.wait_state('fault', 6 * PERIOD_WALL_S)
-        updates = sorted({p['period']: p for p in ros.all_plans() if p['action'] == 'update'}
-                         .values(), key=lambda p: p['period'])
-        wild = [p for p in updates if p['gain'] == 5e6][0]
+        updates = sorted(
+            {p['period']: p for p in ros.all_plans() if p['action'] == 'update'}.values(),
+            key=lambda p: p['period'],
+        )
+        wild = next(p for p in updates if p['gain'] == 5e6)
         d, accepted = wild['period'], wild['base']  # 5 and 3, unless the change came late
         assert [p['gain'] for p in updates if p['period'] < d] == [BASE['gain']] * ((d - 3) // 2)
         assert accepted == d - 2 and ros.report(accepted)['phase'] == 'base'
@@ -686,7 +800,10 @@ def test_divergent_gain_trips_watchdog_fault_then_frozen_replay(launch):
         assert watchdog['reason'] in state['detail']
         status = ros.status()
         assert (status['state'], status['fault'], status['frozen_at']) == (
-            'fault', state['detail'], d)
+            'fault',
+            state['detail'],
+            d,
+        )
         # The arm settles under the PD loop alone: the rest after the aborted period ends.
         rest = ros.wait(lambda: ros.event('rest_ended', period=d), PERIOD_WALL_S, 'the rest')
         assert rest['end_sample'] == watchdog['sample'] < rest['start_sample'] + N
@@ -703,8 +820,9 @@ def test_divergent_gain_trips_watchdog_fault_then_frozen_replay(launch):
         assert len(after) >= 50, f'only {len(after)} joint states after the trip'
         for n in after:
             q, v, effort = samples[n]
-            np.testing.assert_allclose(effort, -KP * q - KD * v, rtol=0, atol=1e-9,
-                                       err_msg=f'sample {n}')
+            np.testing.assert_allclose(
+                effort, -KP * q - KD * v, rtol=0, atol=1e-9, err_msg=f'sample {n}'
+            )
         assert not ros.nonfinite
 
         # The fault deactivated the plant (lifecycle, as ros2_control hardware): it refuses
@@ -727,7 +845,10 @@ def test_divergent_gain_trips_watchdog_fault_then_frozen_replay(launch):
         for p in (d + 1, d + 2):
             plan = ros.plan(p)
             assert (plan['phase'], plan['action'], plan['base']) == (
-                'frozen', 'replay', accepted), plan
+                'frozen',
+                'replay',
+                accepted,
+            ), plan
             assert ros.report(p)['phase'] == 'frozen'
             np.testing.assert_array_equal(ros.feedforwards[p].u, ros.feedforwards[accepted].u)
         status = ros.status()
@@ -768,8 +889,9 @@ def test_overlong_rest_is_a_fault(launch):
         time.sleep(1.5)
         assert ros.event('period_started', period=4) is None, 'a period played after the fault'
         assert max(p['period'] for p in ros.all_plans()) <= 4, 'learning stopped'
-        assert [ros.report(p)['cost'] for p in (1, 2, 3)] == [r.cost for r in twin], \
+        assert [ros.report(p)['cost'] for p in (1, 2, 3)] == [r.cost for r in twin], (
             'every played period is reported with its cost'
+        )
         assert all(r['cost'] is not None for r in ros.reports.values()), ros.reports
         assert ros.state() == 'fault' and ros.status()['fault'] is not None
         assert_alive(launch.procs)
@@ -781,20 +903,38 @@ def test_overlong_rest_is_a_fault(launch):
 def test_ham_rc_run_exits_1_on_a_supervisor_fault(spawn, tmp_path):
     out = tmp_path / 'run'
     with open(tmp_path / 'stdout', 'w') as stdout, open(tmp_path / 'stderr', 'w') as stderr:
-        proc = spawn([str(VENV_BIN / 'ham-rc'), 'run', str(CONFIG), '--out', str(out),
-                      '--sim-time', '--quiet', '--timeout', '60', '--ros-arg=-p',
-                      '--ros-arg=plant:max_rest_s:=0.1'],
-                     stdout=stdout, stderr=stderr, cwd=REPO, grace=15.0)
+        proc = spawn(
+            [
+                str(VENV_BIN / 'ham-rc'),
+                'run',
+                str(CONFIG),
+                '--out',
+                str(out),
+                '--sim-time',
+                '--quiet',
+                '--timeout',
+                '60',
+                '--ros-arg=-p',
+                '--ros-arg=plant:max_rest_s:=0.1',
+            ],
+            stdout=stdout,
+            stderr=stderr,
+            cwd=REPO,
+            grace=15.0,
+        )
     assert proc.wait(timeout=80) == 1, (tmp_path / 'stderr').read_text()
     err = (tmp_path / 'stderr').read_text()
-    assert ('error: supervisor fault: plant watchdog: ‖x‖ not below b = 0.02 within 0.1 s of rest'
-            in err), err
+    assert (
+        'error: supervisor fault: plant watchdog: ‖x‖ not below b = 0.02 within 0.1 s of rest'
+        in err
+    ), err
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['completed'] is False
     rows = [r.split(',') for r in (out / 'periods.csv').read_text().splitlines()[1:]]
     twin = twin_reports(3)
-    assert [r[:3] for r in rows[:2]] == [[str(r.period), r.phase.value, repr(r.cost)]
-                                         for r in twin[:2]], rows
+    assert [r[:3] for r in rows[:2]] == [
+        [str(r.period), r.phase.value, repr(r.cost)] for r in twin[:2]
+    ], rows
     # No row without a cost (period 3's row is there if its rest ended before the run stopped).
     assert all(r[2] != '' for r in rows), rows
     assert len(rows) < 3 or rows[2][:3] == ['3', 'base', repr(twin[2].cost)], rows
@@ -802,6 +942,7 @@ def test_ham_rc_run_exits_1_on_a_supervisor_fault(spawn, tmp_path):
 
 # ------------------------------------------------------------------------------------------
 # 4. SIGKILL and restart
+
 
 def wait_mid_period(ros, first: int, timeout: float = 30 * PERIOD_WALL_S) -> int:
     """Wait until the supervisor runs period p >= first and the plant has been playing it
@@ -858,14 +999,18 @@ def test_learner_sigkill_restart_from_checkpoint(launch, tmp_path):
         log = launch.procs[-1][2].read_text()
         assert f'in memory, last plan {p}' in log and 'resumed from' in log, log
         # The run goes on: period p, played unobserved, is reported (incomplete) after the restart.
-        ros.wait(lambda: ros.last_report_period() >= p, 10.0,
-                 f'any report from period {p} on after the restart')
+        ros.wait(
+            lambda: ros.last_report_period() >= p,
+            10.0,
+            f'any report from period {p} on after the restart',
+        )
         ros.wait_report(n, STARTUP_S + n * PERIOD_WALL_S)
         ros.wait_state('finished')
         reports = dict(ros.reports)
         assert sorted(reports) == list(range(1, n + 1)), 'period numbers continue'
-        assert {q['period'] for q in ros.all_plans() if q['action'] == 'initial'} == {1}, \
+        assert {q['period'] for q in ros.all_plans() if q['action'] == 'initial'} == {1}, (
             'no Step 0 again'
+        )
         # Period p, played while the learner was gone, is incomplete; its step is repeated.
         step = ('phase', 'action', 'base', 'perturbed', 'gain')
         assert reports[p]['cost'] is None, reports[p]
@@ -910,13 +1055,18 @@ def test_supervisor_sigkill_restart_from_state_file(launch, tmp_path):
             supervisor = launch('supervisor', max_periods=n, state_path=state_file)
             log = launch.procs[-1][2]
             resumed = re.compile(
-                rf'resumed from {re.escape(str(state_file))} at period (\d+) \((\w+)\)')
-            match = ros.wait(lambda: resumed.search(log.read_text()), STARTUP_S, 'the resume line')
+                rf'resumed from {re.escape(str(state_file))} at period (\d+) \((\w+)\)'
+            )
+            match = ros.wait(
+                lambda r=resumed, f=log: r.search(f.read_text()), STARTUP_S, 'the resume line'
+            )
             at = int(match[1])
             assert status['period'] <= at <= status['period'] + 1 and match[2] == state, match[0]
             # It goes on from there: never idle or back at Step 0. (The state topic is latched
             # with depth 1, so this listener may see only the newest of its states.)
-            ros.wait(lambda: ros.states[seen:], STARTUP_S, 'a state of the restarted supervisor')
+            ros.wait(
+                lambda s=seen: ros.states[s:], STARTUP_S, 'a state of the restarted supervisor'
+            )
             with ros.lock:
                 states = ros.states[seen:]
             assert all(s['state'] != 'idle' and s['period'] >= at for s in states), states
@@ -927,13 +1077,15 @@ def test_supervisor_sigkill_restart_from_state_file(launch, tmp_path):
         time.sleep(0.5)
         assert_reports_equal(dict(ros.reports), twin.reports, 'with two supervisor restarts')
         assert {p['period'] for p in ros.all_plans() if p['action'] == 'initial'} == {1}
-        assert not pending_published, \
+        assert not pending_published, (
             f'the state file held reports already published: {pending_published}'
+        )
         assert_alive(launch.procs)
 
 
 # ------------------------------------------------------------------------------------------
 # 5. lost samples
+
 
 def replay_with_lost_samples(config, drops):
     """The offline twin's event order, with every period that overlaps a dropped range
@@ -989,14 +1141,18 @@ def test_lost_samples_make_period_incomplete_and_repeated(launch):
     step = ('phase', 'action', 'base', 'perturbed', 'gain', 'epsilon', 'error_bound')
     assert [by_period[4][k] for k in step] == [by_period[3][k] for k in step]
     assert (by_period[3]['action'], by_period[3]['base'], by_period[3]['perturbed']) == (
-        'update', 1, 2)
+        'update',
+        1,
+        2,
+    )
     # Nothing is learned from period 3: no later plan names it.
     assert all(3 not in (p['base'], p['perturbed']) for p in plans)
     # Exactly the offline replay of the same events (period 3 incomplete), bit for bit.
     assert_reports_equal(reports, expected, 'lost samples')
     assert [tuple(by_period[p.period][k] for k in step) for p in expected_plans] == [
         (p.phase.value, p.action.value, p.base, p.perturbed, p.gain, p.epsilon, p.error_bound)
-        for p in expected_plans]
+        for p in expected_plans
+    ]
     # Learning goes on: base costs fall, and the repeat is the twin's period 3 one period late
     # (from another rest state within b, hence close but not equal).
     base = [reports[p]['cost'] for p in sorted(reports) if reports[p]['phase'] == 'base' and p != 3]
@@ -1007,18 +1163,24 @@ def test_lost_samples_make_period_incomplete_and_repeated(launch):
 # ------------------------------------------------------------------------------------------
 # 6. isolation: two `ham-rc run` in two domains at once
 
+
 class DomainProbe:
     """A bare rclpy node in domain ``domain_id`` (own context) for graph queries."""
 
     def __init__(self, domain_id: int) -> None:
         self.context = Context()
-        rclpy.init(args=[], context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(
+            args=[],
+            context=self.context,
+            domain_id=domain_id,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
         self.node = Node(f'ham_rc_probe_{domain_id}', context=self.context)
 
     def ham_rc_topics(self) -> list[str]:
-        return sorted(t for t, _ in self.node.get_topic_names_and_types()
-                      if t.startswith('/ham_rc/'))
+        return sorted(
+            t for t, _ in self.node.get_topic_names_and_types() if t.startswith('/ham_rc/')
+        )
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -1037,20 +1199,39 @@ def test_two_runs_in_two_domains_are_independent(spawn, ros_env, tmp_path):
         env = {k: v for k, v in ros_env.items() if k != 'ROS_AUTOMATIC_DISCOVERY_RANGE'}
         env.update(env_changes, ROS_DOMAIN_ID=str(domain))
         out = tmp_path / name
-        log = open(tmp_path / f'{name}.stdout', 'w')
-        proc = spawn([str(VENV_BIN / 'ham-rc'), 'run', str(CONFIG), '--out', str(out),
-                      '--sim-time', '--quiet', '--timeout', '120', '--ros-arg=-p',
-                      f'--ros-arg=supervisor:max_periods:={periods[name]}'],
-                     env=env, stdout=log, stderr=subprocess.STDOUT, cwd=REPO, grace=15.0)
-        log.close()
+        with open(tmp_path / f'{name}.stdout', 'w') as log:
+            proc = spawn(
+                [
+                    str(VENV_BIN / 'ham-rc'),
+                    'run',
+                    str(CONFIG),
+                    '--out',
+                    str(out),
+                    '--sim-time',
+                    '--quiet',
+                    '--timeout',
+                    '120',
+                    '--ros-arg=-p',
+                    f'--ros-arg=supervisor:max_periods:={periods[name]}',
+                ],
+                env=env,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                cwd=REPO,
+                grace=15.0,
+            )
         return proc, out, tmp_path / f'{name}.stdout'
 
     probe_a, probe_b = DomainProbe(domain_a), DomainProbe(domain_b)
     try:
         # B first (discovery range explicit), A (default: localhost) while B is still running.
         proc_b, out_b, log_b = run('b', domain_b, {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'})
-        wait_until(lambda: names.PERIOD_REPORT in probe_b.ham_rc_topics(), STARTUP_S,
-                   'run B on the graph of domain B', [('ham-rc run B', proc_b, log_b)])
+        wait_until(
+            lambda: names.PERIOD_REPORT in probe_b.ham_rc_topics(),
+            STARTUP_S,
+            'run B on the graph of domain B',
+            [('ham-rc run B', proc_b, log_b)],
+        )
         seen_in_a = []
         for _ in range(15):  # 1.5 s, B running: domain A's graph stays empty of ham_rc
             seen_in_a += probe_a.ham_rc_topics()
@@ -1058,15 +1239,21 @@ def test_two_runs_in_two_domains_are_independent(spawn, ros_env, tmp_path):
         assert not seen_in_a, f'domain {domain_a} sees topics of domain {domain_b}: {seen_in_a}'
         assert proc_b.poll() is None, 'B should still be running when A starts'
         proc_a, out_a, log_a = run('a', domain_a, {})
-        wait_until(lambda: names.PERIOD_REPORT in probe_a.ham_rc_topics(), STARTUP_S,
-                   'run A on the graph of domain A', [('ham-rc run A', proc_a, log_a)])
+        wait_until(
+            lambda: names.PERIOD_REPORT in probe_a.ham_rc_topics(),
+            STARTUP_S,
+            'run A on the graph of domain A',
+            [('ham-rc run A', proc_a, log_a)],
+        )
         codes = {'a': proc_a.wait(timeout=120), 'b': proc_b.wait(timeout=120)}
     finally:
         probe_a.close()
         probe_b.close()
 
-    for name, domain, out, log, discovery in (('a', domain_a, out_a, log_a, 'localhost'),
-                                               ('b', domain_b, out_b, log_b, 'localhost')):
+    for name, domain, out, log, discovery in (
+        ('a', domain_a, out_a, log_a, 'localhost'),
+        ('b', domain_b, out_b, log_b, 'localhost'),
+    ):
         text = log.read_text()
         assert codes[name] == 0, f'run {name} exited {codes[name]}:\n{text}'
         first = text.splitlines()[0]
@@ -1080,4 +1267,5 @@ def test_two_runs_in_two_domains_are_independent(spawn, ros_env, tmp_path):
         assert summary['final_cost'] == judged[-1], summary
         rows = (out / 'periods.csv').read_text().splitlines()[1:]
         assert [r.split(',')[:3] for r in rows] == [
-            [str(r.period), r.phase.value, repr(r.cost)] for r in twin.reports], name
+            [str(r.period), r.phase.value, repr(r.cost)] for r in twin.reports
+        ], name

@@ -26,22 +26,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from ham_rc_msgs_py import bag, names
-from ham_rc_msgs_py.checks import sample_of
-from ham_rc_msgs_py.conversions import MessageError, feedforward_from_msg
 from test_faults import (  # noqa: F401 - launch is a fixture
     BASE,
     CONFIG,
-    N,
     STARTUP_S,
     FaultListener,
+    N,
     assert_alive,
     assert_no_traceback,
     assert_reports_equal,
     launch,
     twin_reports,
 )
+
+from ham_rc_msgs_py import bag, names
+from ham_rc_msgs_py.checks import sample_of
+from ham_rc_msgs_py.conversions import MessageError, feedforward_from_msg
 
 PERIODS = 6
 FUZZ_S = 20.0
@@ -60,14 +60,24 @@ def test_malformed_messages_on_every_topic_change_nothing(launch, spawn, tmp_pat
         # the plant's first event has set the epoch (a foreign first event could set a wrong
         # one, see docs/faults.md), and while the run still has periods to go.
         with log.open("w") as out:
-            fuzzer = spawn([sys.executable, str(Path(__file__).with_name("fuzz_publisher.py")),
-                            str(FUZZ_S), "20261216", str(N), str(BASE.rate_hz), *JOINTS],
-                           stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT,
-                           text=True)
+            fuzzer = spawn(
+                [
+                    sys.executable,
+                    str(Path(__file__).with_name("fuzz_publisher.py")),
+                    str(FUZZ_S),
+                    "20261216",
+                    str(N),
+                    str(BASE.rate_hz),
+                    *JOINTS,
+                ],
+                stdin=subprocess.PIPE,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
         # The recorder is a flow-controlled consumer too: the bag holds every message.
         recorder = launch("recorder", bag_path=bag_path, config_path=CONFIG)
-        ros.wait(lambda: "recording" in launch.procs[0][2].read_text(), STARTUP_S,
-                 "the recorder")
+        ros.wait(lambda: "recording" in launch.procs[0][2].read_text(), STARTUP_S, "the recorder")
         ros.wait(lambda: "ready" in log.read_text(), STARTUP_S, "the fuzzer")
         launch("plant", sim_time_consumers="[learner,recorder]")
         launch("learner")
@@ -83,8 +93,9 @@ def test_malformed_messages_on_every_topic_change_nothing(launch, spawn, tmp_pat
         assert_no_traceback(launch.procs)
         assert_reports_equal(dict(ros.reports), twin, "under fuzzing")
         states = [s for s in ros.states if s["state"] == "degraded"]
-        assert any("foreign publisher" in s["detail"] and "ham_rc_fuzzer" in s["detail"]
-                   for s in states), "the supervisor did not name the fuzzer"
+        assert any(
+            "foreign publisher" in s["detail"] and "ham_rc_fuzzer" in s["detail"] for s in states
+        ), "the supervisor did not name the fuzzer"
         plans = [p["period"] for p in ros.all_plans()]
         assert fuzzer.wait(timeout=FUZZ_S + 30) == 0, log.read_text()
         assert '"/joint_states": ' in log.read_text(), log.read_text()
@@ -111,7 +122,9 @@ def test_malformed_messages_on_every_topic_change_nothing(launch, spawn, tmp_pat
     last = max(by_index)
     assert last > PERIODS * N, last
     odd = {n: len(by_index.get(n, [])) for n in range(last + 1) if len(by_index.get(n, [])) != 1}
-    assert not odd, f"indices without exactly one good sample: {len(odd)}, e.g. {list(odd.items())[:10]}"
+    assert not odd, (
+        f"indices without exactly one good sample: {len(odd)}, e.g. {list(odd.items())[:10]}"
+    )
     good = {}
     for msg in feedforwards:
         try:

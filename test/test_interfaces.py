@@ -6,6 +6,7 @@
 * the definition and RIHS01 hash a bag stores for a ham_rc_msgs type are rosidl's own;
 * malformed messages are refused with a one-line MessageError naming the defect.
 """
+
 from __future__ import annotations
 
 import json
@@ -40,22 +41,59 @@ SHARE = Path(sys.prefix) / 'share' / 'ham_rc_msgs' / 'msg'
 
 #: One record of every kind, as the nodes publish them.
 RECORDS = {
-    'plan': {'period': 4, 'phase': 'perturbed', 'action': 'perturb', 'base': 3,
-             'perturbed': None, 'gain': 0.0, 'epsilon': 1.0, 'error_bound': 0.02,
-             'trial': None, 'amplitude': [5.0, 2.5], 'conjugate': False},
-    'result': {'period': 4, 'cost': None, 'complete': False, 'samples': 3998, 'step': None,
-               'epsilon': 0.0125},
-    'report': {'period': 4, 'phase': 'perturbed', 'cost': 0.1 + 0.2, 'excess_time_s': 1.141,
-               't0_s': 13.5, 'max_periods': 60, 'input_clipped': True},
+    'plan': {
+        'period': 4,
+        'phase': 'perturbed',
+        'action': 'perturb',
+        'base': 3,
+        'perturbed': None,
+        'gain': 0.0,
+        'epsilon': 1.0,
+        'error_bound': 0.02,
+        'trial': None,
+        'amplitude': [5.0, 2.5],
+        'conjugate': False,
+    },
+    'result': {
+        'period': 4,
+        'cost': None,
+        'complete': False,
+        'samples': 3998,
+        'step': None,
+        'epsilon': 0.0125,
+    },
+    'report': {
+        'period': 4,
+        'phase': 'perturbed',
+        'cost': 0.1 + 0.2,
+        'excess_time_s': 1.141,
+        't0_s': 13.5,
+        'max_periods': 60,
+        'input_clipped': True,
+    },
     'state': {'state': 'degraded', 'period': 4, 'frozen_at': None, 'detail': 'learner lost'},
-    'period_started': {'period': 4, 'start_sample': 13500, 'epoch_ns': 1_765_432_100_000_000_000,
-                       'rate_hz': 1000.0, 'n_samples': 4000},
-    'rest_ended': {'period': 4, 'start_sample': 13500, 'end_sample': 17500,
-                   'ready_sample': 18641, 'epoch_ns': 0, 'rate_hz': 1000.0},
+    'period_started': {
+        'period': 4,
+        'start_sample': 13500,
+        'epoch_ns': 1_765_432_100_000_000_000,
+        'rate_hz': 1000.0,
+        'n_samples': 4000,
+    },
+    'rest_ended': {
+        'period': 4,
+        'start_sample': 13500,
+        'end_sample': 17500,
+        'ready_sample': 18641,
+        'epoch_ns': 0,
+        'rate_hz': 1000.0,
+    },
     'input_rejected': {'period': 0, 'reason': 'feed-forward names no joints'},
     'input_refused': {'period': 5, 'reason': '|ū| exceeds input_limit [1.0, 1.0] (policy refuse)'},
-    'input_clipped': {'period': 5, 'reason': 'clipped to input_limit [1.0, 1.0] (policy clip)',
-                      'limit': [1.0, 1.0]},
+    'input_clipped': {
+        'period': 5,
+        'reason': 'clipped to input_limit [1.0, 1.0] (policy clip)',
+        'limit': [1.0, 1.0],
+    },
     'watchdog': {'period': None, 'sample': 12, 'aborted': False, 'reason': 'rest too long'},
 }
 
@@ -67,17 +105,30 @@ def test_enumerations_are_the_msg_constants():
     assert set(PHASE_CODES) == {p.value for p in Phase}  # every phase of the core travels
     for cls in (ham_msgs.Feedforward, ham_msgs.PeriodPlan, ham_msgs.PeriodReport):
         assert (cls.PHASE_BASE, cls.PHASE_PERTURBED, cls.PHASE_FROZEN, cls.PHASE_TRIAL) == (
-            0, 1, 2, 3)
+            0,
+            1,
+            2,
+            3,
+        )
     plan = ham_msgs.PeriodPlan
-    assert ACTION_CODES == {'initial': plan.ACTION_INITIAL, 'perturb': plan.ACTION_PERTURB,
-                            'update': plan.ACTION_UPDATE, 'replay': plan.ACTION_REPLAY,
-                            'trial': plan.ACTION_TRIAL, 'line': plan.ACTION_LINE}
+    assert ACTION_CODES == {
+        'initial': plan.ACTION_INITIAL,
+        'perturb': plan.ACTION_PERTURB,
+        'update': plan.ACTION_UPDATE,
+        'replay': plan.ACTION_REPLAY,
+        'trial': plan.ACTION_TRIAL,
+        'line': plan.ACTION_LINE,
+    }
     assert set(ACTION_CODES) == {a.value for a in Action}
     event = ham_msgs.PlantEvent
-    assert EVENT_CODES == {'period_started': event.PERIOD_STARTED, 'rest_ended': event.REST_ENDED,
-                           'input_rejected': event.INPUT_REJECTED,
-                           'input_refused': event.INPUT_REFUSED,
-                           'input_clipped': event.INPUT_CLIPPED, 'watchdog': event.WATCHDOG}
+    assert EVENT_CODES == {
+        'period_started': event.PERIOD_STARTED,
+        'rest_ended': event.REST_ENDED,
+        'input_rejected': event.INPUT_REJECTED,
+        'input_refused': event.INPUT_REFUSED,
+        'input_clipped': event.INPUT_CLIPPED,
+        'watchdog': event.WATCHDOG,
+    }
     assert len(set(STATE_CODES.values())) == len(STATE_CODES) == 7
     assert sorted(RECORDS) == sorted(RECORD_FIELDS)
 
@@ -116,8 +167,9 @@ def test_feedforward_carries_n_joints_row_major():
     assert (msg.n_samples, list(msg.joint_names), msg.rate_hz) == (7, list(names), 500.0)
     assert msg.effort[2 * 6 + 5] == u[2, 5]  # effort[k * n + j]: sample k, joint j
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 234_567_890)
-    back = feedforward_from_msg(deserialize_message(serialize_message(msg), type(msg)),
-                                names, 7, 500.0)
+    back = feedforward_from_msg(
+        deserialize_message(serialize_message(msg), type(msg)), names, 7, 500.0
+    )
     assert (back.period, back.phase, back.error_bound, back.joint_names) == (3, 'base', 0.01, names)
     assert back.stamp_ns == 1_234_567_890 and np.array_equal(back.u, u)
 
@@ -129,39 +181,55 @@ def _ff(**changes):
     return msg
 
 
-@pytest.mark.parametrize('msg,expected,words', [
-    (_ff(), dict(joint_names=('b', 'a')), "for joints ['a', 'b'], expected ['b', 'a']"),
-    (_ff(), dict(n_samples=5), 'n_samples 4, expected 5'),
-    (_ff(), dict(rate_hz=1000.0), 'rate_hz 100.0, expected 1000'),
-    (_ff(effort=[0.0] * 7), {}, '7 effort values, expected n_samples × joints = 4 × 2'),
-    (_ff(phase=4), {}, 'phase 4 unknown'),
-    (_ff(period=0), {}, 'period must be >= 1'),
-    (_ff(error_bound=math.inf), {}, 'error bound must be positive'),
-    (_ff(joint_names=[], effort=[]), {}, 'names no joints'),
-    (ham_msgs.PeriodReport(), {}, 'not a ham_rc_msgs/msg/Feedforward'),
-])
+@pytest.mark.parametrize(
+    'msg,expected,words',
+    [
+        (_ff(), dict(joint_names=('b', 'a')), "for joints ['a', 'b'], expected ['b', 'a']"),
+        (_ff(), dict(n_samples=5), 'n_samples 4, expected 5'),
+        (_ff(), dict(rate_hz=1000.0), 'rate_hz 100.0, expected 1000'),
+        (_ff(effort=[0.0] * 7), {}, '7 effort values, expected n_samples × joints = 4 × 2'),
+        (_ff(phase=4), {}, 'phase 4 unknown'),
+        (_ff(period=0), {}, 'period must be >= 1'),
+        (_ff(error_bound=math.inf), {}, 'error bound must be positive'),
+        (_ff(joint_names=[], effort=[]), {}, 'names no joints'),
+        (ham_msgs.PeriodReport(), {}, 'not a ham_rc_msgs/msg/Feedforward'),
+    ],
+)
 def test_malformed_feedforward_is_refused(msg, expected, words):
-    with pytest.raises(MessageError, match='.') as info:
+    with pytest.raises(MessageError, match=r'.') as info:
         feedforward_from_msg(msg, **expected)
     assert words in str(info.value) and '\n' not in str(info.value)
 
 
-@pytest.mark.parametrize('msg,words', [
-    (ham_msgs.PlantEvent(kind=7, period=1), 'plant event kind 7 unknown'),
-    (ham_msgs.PlantEvent(kind=ham_msgs.PlantEvent.PERIOD_STARTED, period=1, rate_hz=1000.0),
-     'period_started.n_samples: must be >= 1'),
-    (ham_msgs.PeriodPlan(period=1, phase=9), 'plan.phase: unknown code 9'),
-    (ham_msgs.PeriodPlan(period=1, gain=math.nan, epsilon=1.0, error_bound=0.02),
-     'plan.gain: must be a finite number >= 0'),
-    (ham_msgs.PeriodReport(period=1, excess_time_s=math.inf), 'report.excess_time_s: must be'),
-    (ham_msgs.SupervisorState(state=42), 'state.state: unknown code 42'),
-    (ham_msgs.PeriodResult(period=2, cost=math.nan, complete=True), 'cost None but complete'),
-    (ham_msgs.PeriodPlan(period=1, epsilon=1.0, error_bound=0.02, amplitude=[5.0, -1.0]),
-     'plan.amplitude: must be positive finite torques'),
-    (ham_msgs.PeriodResult(period=2, cost=1.0, complete=True, step=math.inf, epsilon=math.nan),
-     'result.step: must be finite'),
-    (ham_msgs.Feedforward(), 'ham_rc_msgs/msg/Feedforward is not a ham_rc record'),
-])
+@pytest.mark.parametrize(
+    'msg,words',
+    [
+        (ham_msgs.PlantEvent(kind=7, period=1), 'plant event kind 7 unknown'),
+        (
+            ham_msgs.PlantEvent(kind=ham_msgs.PlantEvent.PERIOD_STARTED, period=1, rate_hz=1000.0),
+            'period_started.n_samples: must be >= 1',
+        ),
+        (ham_msgs.PeriodPlan(period=1, phase=9), 'plan.phase: unknown code 9'),
+        (
+            ham_msgs.PeriodPlan(period=1, gain=math.nan, epsilon=1.0, error_bound=0.02),
+            'plan.gain: must be a finite number >= 0',
+        ),
+        (ham_msgs.PeriodReport(period=1, excess_time_s=math.inf), 'report.excess_time_s: must be'),
+        (ham_msgs.SupervisorState(state=42), 'state.state: unknown code 42'),
+        (ham_msgs.PeriodResult(period=2, cost=math.nan, complete=True), 'cost None but complete'),
+        (
+            ham_msgs.PeriodPlan(period=1, epsilon=1.0, error_bound=0.02, amplitude=[5.0, -1.0]),
+            'plan.amplitude: must be positive finite torques',
+        ),
+        (
+            ham_msgs.PeriodResult(
+                period=2, cost=1.0, complete=True, step=math.inf, epsilon=math.nan
+            ),
+            'result.step: must be finite',
+        ),
+        (ham_msgs.Feedforward(), 'ham_rc_msgs/msg/Feedforward is not a ham_rc record'),
+    ],
+)
 def test_malformed_record_is_refused(msg, words):
     with pytest.raises(MessageError) as info:
         record_from_msg(msg)
@@ -176,7 +244,14 @@ def test_record_to_msg_refuses_what_it_cannot_encode():
     with pytest.raises(MessageError, match='unknown record kind'):
         record_to_msg('input_lost', {})
     # the fields only the modes beyond the paper set may be left out
-    paper_plan = {k: RECORDS['plan'][k] for k in RECORDS['plan']
-                  if k not in ('trial', 'amplitude', 'conjugate')}
+    paper_plan = {
+        k: RECORDS['plan'][k]
+        for k in RECORDS['plan']
+        if k not in ('trial', 'amplitude', 'conjugate')
+    }
     assert record_from_msg(record_to_msg('plan', paper_plan))[1] == {
-        **paper_plan, 'trial': None, 'amplitude': [], 'conjugate': False}
+        **paper_plan,
+        'trial': None,
+        'amplitude': [],
+        'conjugate': False,
+    }

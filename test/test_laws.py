@@ -45,7 +45,9 @@ def toy_operator(symmetric: bool = True) -> np.ndarray:
     g = np.zeros((2 * N, 2 * N))
     for k in range(N):
         for j in range(k):
-            g[2 * k : 2 * k + 2, 2 * j : 2 * j + 2] = b.T @ np.linalg.matrix_power(phi, k - j - 1) @ gam
+            g[2 * k : 2 * k + 2, 2 * j : 2 * j + 2] = (
+                b.T @ np.linalg.matrix_power(phi, k - j - 1) @ gam
+            )
     return g
 
 
@@ -56,8 +58,13 @@ def plant(g: np.ndarray):
 def learn(cost, g: np.ndarray, gain: float, periods: int) -> np.ndarray:
     """Run the §3.1 procedure with the reversal learner on y = G u; return the frozen input."""
     procedure = RepetitiveProcedure(
-        ProcedureSettings(gain=gain, error_bound=1.0, max_periods=periods, stop_rule=StopRule.PAPER,
-                          freeze_replay="best")
+        ProcedureSettings(
+            gain=gain,
+            error_bound=1.0,
+            max_periods=periods,
+            stop_rule=StopRule.PAPER,
+            freeze_replay="best",
+        )
     )
     learner = ReversalLearner(cost, N)
     run = plant(g)
@@ -66,7 +73,9 @@ def learn(cost, g: np.ndarray, gain: float, periods: int) -> np.ndarray:
     while plan is not None:
         u = learner.input_for(plan)
         last = u
-        plan = procedure.on_period_result(PeriodResult(plan.period, learner.record(plan.period, run(u))))
+        plan = procedure.on_period_result(
+            PeriodResult(plan.period, learner.record(plan.period, run(u)))
+        )
     assert procedure.frozen_at is not None, "the cost should stall at the optimum and freeze"
     return last
 
@@ -155,8 +164,13 @@ def test_reverse_is_an_involution_and_isometry() -> None:
 def measured_learn(cost, g: np.ndarray, periods: int, **settings) -> tuple[np.ndarray, int]:
     """Run the procedure (measured steps) on y = G u; return the last input and periods run."""
     procedure = RepetitiveProcedure(
-        ProcedureSettings(error_bound=1.0, max_periods=periods, freeze_replay="best",
-                          step_size="measured", **settings)
+        ProcedureSettings(
+            error_bound=1.0,
+            max_periods=periods,
+            freeze_replay="best",
+            step_size="measured",
+            **settings,
+        )
     )
     learner = ReversalLearner(cost, N)
     run = plant(g)
@@ -215,7 +229,9 @@ def test_line_step_is_the_exact_minimiser_along_a_line_on_a_linear_plant() -> No
     t = np.arange(N) * H
     costs = [
         TrackingCost(rng.normal(size=(N, 2)), RATE),
-        OptimalCost(rng.normal(size=(N, 2)), window(t, [0.0, 1.0, t[-1]], 0.4), RATE, 5.0, 2.0, 0.05),
+        OptimalCost(
+            rng.normal(size=(N, 2)), window(t, [0.0, 1.0, t[-1]], 0.4), RATE, 5.0, 2.0, 0.05
+        ),
     ]
     for cost in costs:
         u, p = rng.normal(size=(N, 2)), rng.normal(size=(N, 2))
@@ -244,8 +260,9 @@ def test_measured_steepest_descent_needs_no_tuned_gain_on_a_linear_plant() -> No
     fixed = learn(cost, g, gain=30.0 / sigma**2, periods=101)
     assert cost.value(plant(g)(fixed), fixed) == first  # frozen on ū ≡ 0
     for gain in (30.0 / sigma**2, 0.01 / sigma**2):
-        u, _ = measured_learn(cost, g, 30_001, gain=gain, perturbation="bounded",
-                              perturbation_amplitude=(2.0,))
+        u, _ = measured_learn(
+            cost, g, 30_001, gain=gain, perturbation="bounded", perturbation_amplitude=(2.0,)
+        )
         assert cost.value(plant(g)(u), u) - best <= 1e-6 * first
 
 
@@ -254,12 +271,25 @@ def test_measured_conjugate_directions_are_cgls_on_a_linear_plant() -> None:
     g, cost, u_star = tracking_toy()
     best = cost.value(plant(g)(u_star), u_star)
     first = cost.value(np.zeros((N, 2)), 0)
-    u, _ = measured_learn(cost, g, periods=4 * 2 * N + 1, gain=1.0, direction="conjugate",
-                          perturbation="bounded", perturbation_amplitude=(2.0,))
+    u, _ = measured_learn(
+        cost,
+        g,
+        periods=4 * 2 * N + 1,
+        gain=1.0,
+        direction="conjugate",
+        perturbation="bounded",
+        perturbation_amplitude=(2.0,),
+    )
     assert cost.value(plant(g)(u), u) - best <= 1e-9 * first
     # steepest descent with the same exact line searches and periods is far from it
-    u_sd, _ = measured_learn(cost, g, periods=4 * 2 * N + 1, gain=1.0,
-                             perturbation="bounded", perturbation_amplitude=(2.0,))
+    u_sd, _ = measured_learn(
+        cost,
+        g,
+        periods=4 * 2 * N + 1,
+        gain=1.0,
+        perturbation="bounded",
+        perturbation_amplitude=(2.0,),
+    )
     assert cost.value(plant(g)(u_sd), u_sd) - best > 1e3 * (cost.value(plant(g)(u), u) - best)
 
 
@@ -276,6 +306,13 @@ def test_measured_conjugate_directions_reach_the_exact_optimum_of_cost_28() -> N
     s = np.eye(2 * N) - p
     hess = cost.k_d * g.T @ w @ g + cost.k_t * g.T @ s.T @ s @ g + cost.k_u * np.eye(2 * N)
     u_star = np.linalg.solve(hess, cost.k_d * g.T @ w @ yd.reshape(-1)).reshape(N, 2)
-    u, periods = measured_learn(cost, g, periods=4 * 2 * N + 1, gain=1.0, direction="conjugate",
-                                perturbation="bounded", perturbation_amplitude=(1.0,))
+    u, _periods = measured_learn(
+        cost,
+        g,
+        periods=4 * 2 * N + 1,
+        gain=1.0,
+        direction="conjugate",
+        perturbation="bounded",
+        perturbation_amplitude=(1.0,),
+    )
     np.testing.assert_allclose(u, u_star, atol=1e-5 * np.max(np.abs(u_star)))

@@ -7,6 +7,7 @@ their headline numbers are pinned too, as labelled regression values with tolera
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -63,7 +64,9 @@ def test_paper_tracking_config_keeps_its_result() -> None:
 def test_tracking_fast_acceptance(tracking_fast) -> None:
     first = tracking_fast.reports[0].cost
     bases = [r.cost for r in tracking_fast.reports if r.phase is Phase.BASE]
-    assert all(b < a for a, b in zip(bases, bases[1:])), "base cost never rises before the freeze"
+    assert all(b < a for a, b in itertools.pairwise(bases)), (
+        "base cost never rises before the freeze"
+    )
     assert min(r.cost for r in judged(tracking_fast)[:60]) <= first / 10_000
     assert judged(tracking_fast)[-1].cost <= first / 10_000
     assert max(r.excess_time_s for r in tracking_fast.reports[-10:]) <= 0.1

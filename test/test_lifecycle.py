@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener
+from test_faults import FaultListener, launch  # noqa: F401 - launch is a fixture
 
 from ham_rc_msgs_py import names
 from ham_rc_msgs_py.conversions import Feedforward, feedforward_to_msg
-from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener
-from test_faults import FaultListener, launch  # noqa: F401 - launch is a fixture
 
 PERIOD_S = 0.5
 RATE = 1000.0
@@ -48,8 +48,14 @@ def _started(ros: FaultListener, period: int) -> dict | None:
 @pytest.mark.timeout(120)
 def test_states_decide_what_is_played(spawn, short_config, tmp_path) -> None:
     log = tmp_path / "plant.log"
-    cmd = [str(VENV_BIN / "plant"), "--ros-args", "--params-file", str(short_config),
-           "-p", "plant:auto_activate:=false"]
+    cmd = [
+        str(VENV_BIN / "plant"),
+        "--ros-args",
+        "--params-file",
+        str(short_config),
+        "-p",
+        "plant:auto_activate:=false",
+    ]
     with log.open("w") as out:
         proc = spawn(cmd, stdout=out, stderr=subprocess.STDOUT, cwd=REPO)
     procs = [("plant", proc, log)]
@@ -57,8 +63,7 @@ def test_states_decide_what_is_played(spawn, short_config, tmp_path) -> None:
         ros.wait(lambda: _service_up(ros), 30.0, "the plant's lifecycle services")
         assert ros.lifecycle_state("plant") == "unconfigured"
         ros.wait(lambda: len(ros.samples) > 200, 10.0, "joint states while unconfigured")
-        publisher = ros.node.create_publisher(type(_ff(1)), names.FEEDFORWARD,
-                                              _control_qos())
+        publisher = ros.node.create_publisher(type(_ff(1)), names.FEEDFORWARD, _control_qos())
         publisher.publish(_ff(1))
         assert ros.change_state("plant", "configure")
         assert ros.lifecycle_state("plant") == "inactive"
@@ -88,10 +93,25 @@ def test_states_decide_what_is_played(spawn, short_config, tmp_path) -> None:
 def test_ham_rc_run_drives_the_plant_to_active(spawn, tmp_path) -> None:
     out = tmp_path / "run"
     with open(tmp_path / "stdout", "w") as stdout:
-        proc = spawn([str(VENV_BIN / "ham-rc"), "run", str(CONFIG), "--out", str(out),
-                      "--sim-time", "--quiet", "--timeout", "120",
-                      "--ros-arg=-p", "--ros-arg=supervisor:max_periods:=8"],  # room to ask
-                     stdout=stdout, stderr=subprocess.STDOUT, cwd=REPO, grace=15.0)
+        proc = spawn(
+            [
+                str(VENV_BIN / "ham-rc"),
+                "run",
+                str(CONFIG),
+                "--out",
+                str(out),
+                "--sim-time",
+                "--quiet",
+                "--timeout",
+                "120",
+                "--ros-arg=-p",
+                "--ros-arg=supervisor:max_periods:=8",
+            ],  # room to ask
+            stdout=stdout,
+            stderr=subprocess.STDOUT,
+            cwd=REPO,
+            grace=15.0,
+        )
     with StackListener() as ros:
         ros.wait_report(1, 60.0)
         assert ros.lifecycle_state("plant") == "active"

@@ -8,6 +8,7 @@ against printed numbers.
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 from pathlib import Path
@@ -24,14 +25,20 @@ from ham_rc_learner.core.line_search import conjugate_direction
 from ham_rc_learner.core.memory import LearnerError, ReversalLearner
 from ham_rc_learner.core.plans import Action, PeriodPlan, Phase
 from ham_rc_learner.core.references import raised_cosine_reference, sample_times
-from ham_rc_msgs_py.errors import MessageError
 from ham_rc_msgs_py.checks import joint_positions
+from ham_rc_msgs_py.errors import MessageError
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 UR5 = CONFIG_DIR / "ur5_tracking.yaml"
 PANDA = CONFIG_DIR / "panda_optimal.yaml"
-UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-              "wrist_2_joint", "wrist_3_joint"]
+UR5_JOINTS = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+]
 
 
 def tree_of(path: Path) -> dict:
@@ -71,8 +78,12 @@ def test_robot_configs_load_with_their_joints() -> None:
         ("plant", "position_limits", [1.0, -1.0] * 6, "position_limits: joint 'shoulder_pan"),
         ("plant", "friction", [0.1, 0.1], "friction: must have 1 or 6 elements"),
         ("/**", "home_position", [0.0] * 5, "home_position: must have 6 elements"),
-        ("/**", "reference", {"kind": "raised_cosine", "amplitude": [0.1] * 3},
-         "reference.amplitude: must have 6"),
+        (
+            "/**",
+            "reference",
+            {"kind": "raised_cosine", "amplitude": [0.1] * 3},
+            "reference.amplitude: must have 6",
+        ),
         ("/**", "reference", {"kind": "paper"}, "reference.kind: paper"),
         ("/**", "reference", {"kind": "raised_cosine"}, "reference.amplitude: missing"),
         ("learner", "gain_weights", [1.0] * 3, "gain_weights: must have 6 elements"),
@@ -107,7 +118,7 @@ def test_paper_model_refuses_urdf_keys_and_a_home_pose(tmp_path) -> None:
 def test_optimal_via_poses_are_n_per_via_time(tmp_path) -> None:
     tree = tree_of(PANDA)
     section(tree, "/**")["optimal"]["via_poses"] = [0.0] * 14  # 2 times, 3 via times given
-    with pytest.raises(ConfigError, match="optimal.via_poses: needs 7 values"):
+    with pytest.raises(ConfigError, match=r"optimal.via_poses: needs 7 values"):
         load_config(write(tmp_path, tree))
 
 
@@ -178,7 +189,9 @@ def test_watchdog_trips_outside_a_joint_s_position_limits(tmp_path) -> None:
         player.advance()
         assert player.plant.index < 4000
     (fields,) = [f for k, f in player.outbox if k == "watchdog"]
-    assert fields["aborted"] and "θ1 = " in fields["reason"] and "position limits" in fields["reason"]
+    assert (
+        fields["aborted"] and "θ1 = " in fields["reason"] and "position limits" in fields["reason"]
+    )
     assert player.plant.position[0] > home[0] + 0.05
 
 
@@ -222,8 +235,9 @@ def test_raised_cosine_reference_is_out_and_back_about_home() -> None:
     t = np.linspace(0.0, period, 4001)
     y = raised_cosine_reference(t, period, home, amp, frac)
     # time-symmetric: y(t) = y(L − t), for the continuous signal
-    np.testing.assert_allclose(y, raised_cosine_reference(period - t, period, home, amp, frac),
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        y, raised_cosine_reference(period - t, period, home, amp, frac), atol=1e-15
+    )
     # starts and ends at home, at rest; the peak A at L/2
     np.testing.assert_allclose(y[0], home, atol=1e-15)
     np.testing.assert_allclose(y[-1], home, atol=1e-15)
@@ -361,7 +375,7 @@ def test_ur5_tracking_acceptance(ur5_run) -> None:
     assert any(first / r.cost >= 1000 for r in judged(ur5_run))  # within the 60 periods
     frozen = ur5_run.frozen_at or 61
     before = [r.cost for r in bases if r.period < frozen]
-    assert all(b < a for a, b in zip(before, before[1:])), "a base cost rose before the freeze"
+    assert all(b < a for a, b in itertools.pairwise(before)), "a base cost rose before the freeze"
     robot = load_robot("ur5")
     effort = np.asarray(robot.effort_limit)
     peak = np.max([np.max(np.abs(u), axis=0) for u in ur5_run.inputs.values()], axis=0)

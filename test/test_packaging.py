@@ -19,6 +19,7 @@ for reuse by the node tests::
         exe = resolve_ros2_run_executable('ham_rc_plant', 'plant', colcon_install)
         proc = spawn([str(exe)], env=colcon_env(colcon_install))
 """
+
 import ast
 import configparser
 import contextlib
@@ -45,8 +46,14 @@ PACKAGES = {
 }
 #: The interface package (ament_cmake) and its messages.
 MSGS = 'ham_rc_msgs'
-MESSAGES = ('Feedforward', 'PeriodPlan', 'PeriodReport', 'PeriodResult', 'PlantEvent',
-            'SupervisorState')
+MESSAGES = (
+    'Feedforward',
+    'PeriodPlan',
+    'PeriodReport',
+    'PeriodResult',
+    'PlantEvent',
+    'SupervisorState',
+)
 
 #: The rosdep key of each third-party module the code may import (import name -> key). The
 #: dependencies a package.xml must declare are derived from the package's imports through it.
@@ -57,9 +64,24 @@ ROSDEP_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'pinocchio': 'pinocchio',
     'example_robot_data': 'example-robot-data',
-    **{m: m for m in ('rclpy', 'builtin_interfaces', 'diagnostic_msgs', 'lifecycle_msgs',
-                      'rcl_interfaces', 'rosgraph_msgs', 'sensor_msgs', 'std_msgs', 'std_srvs',
-                      'ament_index_python', 'ham_rc_msgs', 'ham_rc_msgs_py', 'ham_rc_plant')},
+    **{
+        m: m
+        for m in (
+            'rclpy',
+            'builtin_interfaces',
+            'diagnostic_msgs',
+            'lifecycle_msgs',
+            'rcl_interfaces',
+            'rosgraph_msgs',
+            'sensor_msgs',
+            'std_msgs',
+            'std_srvs',
+            'ament_index_python',
+            'ham_rc_msgs',
+            'ham_rc_msgs_py',
+            'ham_rc_plant',
+        )
+    },
 }
 #: Modules with no rosdep key, installed from PyPI (requirements.lock): package.xml says so in
 #: a comment naming the module and "no rosdep key".
@@ -83,6 +105,7 @@ def package_imports(pkg):
 # --------------------------------------------------------------------------
 # helpers
 
+
 def colcon_build(workspace, env=None):
     """Build src/ with colcon into ``workspace``; return its install base.
 
@@ -92,10 +115,18 @@ def colcon_build(workspace, env=None):
     """
     workspace = Path(workspace)
     install_base = workspace / 'install'
-    cmd = [str(VENV_BIN / 'colcon'), '--log-base', str(workspace / 'log'),
-           'build', '--base-paths', str(SRC),
-           '--build-base', str(workspace / 'build'),
-           '--install-base', str(install_base)]
+    cmd = [
+        str(VENV_BIN / 'colcon'),
+        '--log-base',
+        str(workspace / 'log'),
+        'build',
+        '--base-paths',
+        str(SRC),
+        '--build-base',
+        str(workspace / 'build'),
+        '--install-base',
+        str(install_base),
+    ]
     env = dict(os.environ if env is None else env)
     env['COLCON_HOME'] = str(workspace / 'colcon_home')  # ignore ~/.colcon
     env['PATH'] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
@@ -103,18 +134,29 @@ def colcon_build(workspace, env=None):
     # put it on these paths; ament_cmake and rosidl find their packages there.
     for var in ('AMENT_PREFIX_PATH', 'CMAKE_PREFIX_PATH'):
         env[var] = os.pathsep.join(p for p in (sys.prefix, env.get(var, '')) if p)
-    result = subprocess.run(cmd, cwd=workspace, env=env, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, timeout=600)
+    result = subprocess.run(
+        cmd,
+        cwd=workspace,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        check=False,  # the test reads the return code
+        timeout=600,
+    )
     assert result.returncode == 0, f'{" ".join(cmd)} failed:\n{result.stdout}'
     return install_base
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _sourced_env(install_base):
     out = subprocess.run(
         ['bash', '-c', 'source "$1/setup.bash" && env -0', 'bash', install_base],
-        check=True, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE).stdout
+        check=True,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+    ).stdout
     return dict(item.split('=', 1) for item in out.decode().split('\0') if '=' in item)
 
 
@@ -149,8 +191,8 @@ def resolve_ros2_run_executable(package, exe, install_base):
     the executable file ``<prefix>/lib/<package>/<exe>``.  Run it with
     ``env=colcon_env(install_base)``.  Raises LookupError if not found.
     """
-    from ament_index_python.packages import (PackageNotFoundError,
-                                             get_package_prefix)
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
     ament_prefix_path = colcon_env(install_base).get('AMENT_PREFIX_PATH', '')
     with _environ(AMENT_PREFIX_PATH=ament_prefix_path):
         try:
@@ -166,11 +208,18 @@ def resolve_ros2_run_executable(package, exe, install_base):
 def _setup_kwargs(pkg):
     """Literal keyword arguments of the setup() call in src/<pkg>/setup.py."""
     tree = ast.parse((SRC / pkg / 'setup.py').read_text())
-    names = {t.id: ast.literal_eval(n.value) for n in tree.body
-             if isinstance(n, ast.Assign) and isinstance(n.value, ast.Constant)
-             for t in n.targets if isinstance(t, ast.Name)}
-    call = next(n for n in ast.walk(tree) if isinstance(n, ast.Call)
-                and getattr(n.func, 'id', None) == 'setup')
+    names = {
+        t.id: ast.literal_eval(n.value)
+        for n in tree.body
+        if isinstance(n, ast.Assign) and isinstance(n.value, ast.Constant)
+        for t in n.targets
+        if isinstance(t, ast.Name)
+    }
+    call = next(
+        n
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Call) and getattr(n.func, 'id', None) == 'setup'
+    )
     kwargs = {}
     for kw in call.keywords:
         if isinstance(kw.value, ast.Name) and kw.value.id in names:
@@ -184,6 +233,7 @@ def _setup_kwargs(pkg):
 # --------------------------------------------------------------------------
 # metadata (fast)
 
+
 @pytest.mark.parametrize('pkg', sorted(PACKAGES))
 def test_package_xml_and_setup_agree(pkg):
     root = ET.parse(SRC / pkg / 'package.xml').getroot()
@@ -195,14 +245,21 @@ def test_package_xml_and_setup_agree(pkg):
     assert maintainer.text == 'ham_rc developers'
     assert maintainer.get('email') == 'dev@ham-rc.invalid'
     assert root.findtext('export/build_type') == 'ament_python'
-    declared = {e.text for e in root.findall('exec_depend')} | {e.text for e in root.findall('depend')}
+    declared = {e.text for e in root.findall('exec_depend')} | {
+        e.text for e in root.findall('depend')
+    }
     imports = package_imports(pkg)
     unknown = imports - set(ROSDEP_KEYS) - NO_ROSDEP_KEY - OPTIONAL
     assert not unknown, f'{pkg} imports {unknown}: add them to ROSDEP_KEYS or NO_ROSDEP_KEY'
     assert declared == {ROSDEP_KEYS[m] for m in imports & set(ROSDEP_KEYS)}
-    comments = ' '.join(c.text or '' for c in ET.parse(
-        SRC / pkg / 'package.xml', ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
-    ).getroot().iter(ET.Comment))
+    comments = ' '.join(
+        c.text or ''
+        for c in ET.parse(
+            SRC / pkg / 'package.xml', ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+        )
+        .getroot()
+        .iter(ET.Comment)
+    )
     for module in imports & NO_ROSDEP_KEY:
         assert f'{module} (' in comments and 'no rosdep key' in comments, (pkg, module)
     assert {e.text for e in root.findall('test_depend')} == {'python3-pytest'}
@@ -236,9 +293,11 @@ def test_console_scripts_in_venv_bin(pkg):
 # --------------------------------------------------------------------------
 # colcon build (slow)
 
+
 @pytest.mark.slow
-@pytest.mark.parametrize('pkg,exe', sorted((pkg, exe) for pkg, spec in PACKAGES.items()
-                                           for exe in spec['executables']))
+@pytest.mark.parametrize(
+    'pkg,exe', sorted((pkg, exe) for pkg, spec in PACKAGES.items() for exe in spec['executables'])
+)
 def test_colcon_build_ros2_run_layout(colcon_install, pkg, exe):
     path = resolve_ros2_run_executable(pkg, exe, colcon_install)
     assert path == colcon_install / pkg / 'lib' / pkg / exe
@@ -254,16 +313,21 @@ def test_colcon_installs_the_urdfs(colcon_install):
     package finds them there (the editable install finds src/ham_rc_plant/urdf instead)."""
     share = colcon_install / 'ham_rc_plant' / 'share' / 'ham_rc_plant' / 'urdf'
     assert (share / 'paper_two_link.urdf').is_file()
-    code = ('import ham_rc_plant.models.robots as r; '
-            'print(r.__file__); print(r.package_urdf_dir())')
-    out = subprocess.run([sys.executable, '-c', code], env=colcon_env(colcon_install),
-                         capture_output=True, text=True, check=True).stdout.split()
+    code = 'import ham_rc_plant.models.robots as r; print(r.__file__); print(r.package_urdf_dir())'
+    out = subprocess.run(
+        [sys.executable, '-c', code],
+        env=colcon_env(colcon_install),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     assert Path(out[0]).is_relative_to(colcon_install)  # the installed copy, not src/
     assert Path(out[1]) == share
 
 
 # --------------------------------------------------------------------------
 # the interface package
+
 
 def test_ham_rc_msgs_is_an_interface_package():
     root = ET.parse(SRC / MSGS / 'package.xml').getroot()
@@ -273,17 +337,21 @@ def test_ham_rc_msgs_is_an_interface_package():
     assert root.find('maintainer').get('email') == 'dev@ham-rc.invalid'
     assert root.findtext('export/build_type') == 'ament_cmake'
     assert {e.text for e in root.findall('buildtool_depend')} == {
-        'ament_cmake', 'rosidl_default_generators'}
+        'ament_cmake',
+        'rosidl_default_generators',
+    }
     assert {e.text for e in root.findall('depend')} == {'std_msgs'}  # std_msgs/Header
     assert {e.text for e in root.findall('exec_depend')} == {'rosidl_default_runtime'}
     assert root.findtext('member_of_group') == 'rosidl_interface_packages'
     cmake = (SRC / MSGS / 'CMakeLists.txt').read_text()
     assert f'project({MSGS})' in cmake and 'rosidl_generate_interfaces(' in cmake
-    listed = sorted(line.strip().strip('"') for line in cmake.splitlines()
-                    if line.strip().startswith('"msg/'))
+    listed = sorted(
+        line.strip().strip('"') for line in cmake.splitlines() if line.strip().startswith('"msg/')
+    )
     assert listed == sorted(f'msg/{m}.msg' for m in MESSAGES)
     assert sorted(p.name for p in (SRC / MSGS / 'msg').iterdir()) == sorted(
-        f'{m}.msg' for m in MESSAGES)
+        f'{m}.msg' for m in MESSAGES
+    )
 
 
 def ros2_interface_show(msgtype, ament_prefix_path):
@@ -302,15 +370,24 @@ def ros2_interface_show(msgtype, ament_prefix_path):
 
 def _import_ham_rc_msgs(env):
     """In a fresh interpreter: where ham_rc_msgs comes from, and a PeriodReport through CDR."""
-    code = ('import ham_rc_msgs, math\n'
-            'from ham_rc_msgs.msg import PeriodReport\n'
-            'from rclpy.serialization import deserialize_message, serialize_message\n'
-            'm = PeriodReport(period=3, phase=PeriodReport.PHASE_PERTURBED, cost=0.25)\n'
-            'back = deserialize_message(serialize_message(m), PeriodReport)\n'
-            'assert (back.period, back.phase, back.cost) == (3, 1, 0.25), back\n'
-            'print(ham_rc_msgs.__file__)\n')
-    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
-                         stdin=subprocess.DEVNULL, timeout=120)
+    code = (
+        'import ham_rc_msgs, math\n'
+        'from ham_rc_msgs.msg import PeriodReport\n'
+        'from rclpy.serialization import deserialize_message, serialize_message\n'
+        'm = PeriodReport(period=3, phase=PeriodReport.PHASE_PERTURBED, cost=0.25)\n'
+        'back = deserialize_message(serialize_message(m), PeriodReport)\n'
+        'assert (back.period, back.phase, back.cost) == (3, 1, 0.25), back\n'
+        'print(ham_rc_msgs.__file__)\n'
+    )
+    out = subprocess.run(
+        [sys.executable, '-c', code],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,  # the test reads the return code
+        stdin=subprocess.DEVNULL,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     return Path(out.stdout.strip())
 
@@ -319,9 +396,18 @@ def test_bootstrap_installed_ham_rc_msgs_into_the_venv():
     """``make bootstrap`` built ham_rc_msgs into the venv: importable, its typesupport
     libraries loadable, with nothing sourced (no AMENT_PREFIX_PATH, PYTHONPATH or
     LD_LIBRARY_PATH), and laid out where the ament index of a ROS install has it."""
-    env = {k: v for k, v in os.environ.items()
-           if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'LD_LIBRARY_PATH', 'CMAKE_PREFIX_PATH',
-                        '_ROS_WHEELS_BOOTSTRAP_COMPLETE')}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k
+        not in (
+            'AMENT_PREFIX_PATH',
+            'PYTHONPATH',
+            'LD_LIBRARY_PATH',
+            'CMAKE_PREFIX_PATH',
+            '_ROS_WHEELS_BOOTSTRAP_COMPLETE',
+        )
+    }
     where = _import_ham_rc_msgs(env)
     assert where.is_relative_to(Path(sys.prefix, 'lib')), where
     share = Path(sys.prefix, 'share')
@@ -330,8 +416,15 @@ def test_bootstrap_installed_ham_rc_msgs_into_the_venv():
         text = (SRC / MSGS / 'msg' / f'{name}.msg').read_text()
         assert (share / MSGS / 'msg' / f'{name}.msg').read_text() == text, name
         assert ros2_interface_show(f'{MSGS}/msg/{name}', sys.prefix) == text
-    out = subprocess.run([str(VENV_BIN / 'ham-rc'), '--help'], env=env, capture_output=True,
-                         text=True, stdin=subprocess.DEVNULL, timeout=120)
+    out = subprocess.run(
+        [str(VENV_BIN / 'ham-rc'), '--help'],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,  # the test reads the return code
+        stdin=subprocess.DEVNULL,
+        timeout=120,
+    )
     assert out.returncode == 0 and 'usage: ham-rc' in out.stdout, out.stderr
 
 

@@ -22,8 +22,9 @@ N = 500  # a 0.5 s period
 
 
 def plant() -> SampledPlant:
-    return SampledPlant(ClosedLoopArm(ArmParameters(), PDPreFeedback((100.0, 100.0),
-                                                                      (45.0, 17.0))), RATE)
+    return SampledPlant(
+        ClosedLoopArm(ArmParameters(), PDPreFeedback((100.0, 100.0), (45.0, 17.0))), RATE
+    )
 
 
 def swing(amplitude: float = 20.0) -> np.ndarray:
@@ -103,16 +104,19 @@ def test_without_a_command_the_plant_waits_at_tau() -> None:
     assert player.tick(wait_for_command=False) is True  # real time: it rests on
 
 
-@pytest.mark.parametrize("bad,why", [
-    (Command(1, 0.05, np.zeros((N - 1, 2))), "shape"),
-    (Command(1, 0.05, np.full((N, 2), np.nan)), "non-finite"),
-    (Command(1, 0.0, np.zeros((N, 2))), "error bound"),
-    (Command(1, 0.05, np.zeros((N, 3))), "shape"),
-])
+@pytest.mark.parametrize(
+    "bad,why",
+    [
+        (Command(1, 0.05, np.zeros((N - 1, 2))), "shape"),
+        (Command(1, 0.05, np.full((N, 2), np.nan)), "non-finite"),
+        (Command(1, 0.0, np.zeros((N, 2))), "error bound"),
+        (Command(1, 0.05, np.zeros((N, 3))), "shape"),
+    ],
+)
 def test_malformed_commands_are_refused(bad: Command, why: str) -> None:
     player = PeriodPlayer(plant(), N)
     assert player.offer(bad) is False
-    (kind, fields), = player.outbox
+    ((kind, fields),) = player.outbox
     assert kind == "input_rejected" and why in fields["reason"]
     assert not player.pending
 

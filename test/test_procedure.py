@@ -6,8 +6,8 @@ import pytest
 
 from ham_rc_learner.core.procedure import (
     Action,
-    Phase,
     PeriodResult,
+    Phase,
     ProcedureError,
     ProcedureSettings,
     RepetitiveProcedure,
@@ -34,7 +34,13 @@ def test_step0_then_base_perturbed_update_alternate() -> None:
     p2 = feed(proc, 10.0)
     assert (p2.period, p2.phase, p2.action, p2.base) == (2, Phase.PERTURBED, Action.PERTURB, 1)
     p3 = feed(proc, 12.0)  # a perturbed period's cost is never judged
-    assert (p3.phase, p3.action, p3.base, p3.perturbed, p3.gain) == (Phase.BASE, Action.UPDATE, 1, 2, 2.0)
+    assert (p3.phase, p3.action, p3.base, p3.perturbed, p3.gain) == (
+        Phase.BASE,
+        Action.UPDATE,
+        1,
+        2,
+        2.0,
+    )
     p4 = feed(proc, 5.0)
     assert (p4.phase, p4.base) == (Phase.PERTURBED, 3)
     p5 = feed(proc, 7.0)
@@ -63,7 +69,13 @@ def test_safeguarded_rule_backs_off_then_freezes() -> None:
     proc = make(stop_rule="safeguarded", backoff_factor=0.5, max_backoffs=2)
     proc.start()
     p = feed(proc, 10.0, 11.0, 12.0)  # base 3 is worse than base 1
-    assert (p.phase, p.action, p.base, p.perturbed, p.gain) == (Phase.BASE, Action.UPDATE, 1, 2, 1.0)
+    assert (p.phase, p.action, p.base, p.perturbed, p.gain) == (
+        Phase.BASE,
+        Action.UPDATE,
+        1,
+        2,
+        1.0,
+    )
     p = feed(proc, 11.0)  # still worse: second back-off
     assert (p.action, p.base, p.perturbed, p.gain) == (Action.UPDATE, 1, 2, 0.5)
     p = feed(proc, 10.5)  # third failure > max_backoffs: freeze on the best input
@@ -99,11 +111,21 @@ def test_incomplete_period_repeats_the_step() -> None:
     p = feed(proc, 10.0)
     assert p.phase is Phase.PERTURBED
     again = proc.on_period_result(PeriodResult(2, 99.0, complete=False))
-    assert (again.period, again.phase, again.action, again.base) == (3, Phase.PERTURBED, Action.PERTURB, 1)
+    assert (again.period, again.phase, again.action, again.base) == (
+        3,
+        Phase.PERTURBED,
+        Action.PERTURB,
+        1,
+    )
     upd = feed(proc, 11.0)
     assert (upd.action, upd.base, upd.perturbed) == (Action.UPDATE, 1, 3)
     retry = proc.on_period_result(PeriodResult(4, 1e9, complete=False))  # not judged
-    assert (retry.action, retry.base, retry.perturbed, proc.frozen_at) == (Action.UPDATE, 1, 3, None)
+    assert (retry.action, retry.base, retry.perturbed, proc.frozen_at) == (
+        Action.UPDATE,
+        1,
+        3,
+        None,
+    )
 
 
 def test_max_periods_finishes() -> None:
@@ -170,7 +192,13 @@ def test_excess_time_and_t0_bookkeeping_in_either_event_order() -> None:
     assert proc.pop_reports() == []
     feed(proc, 10.0)
     (r1,) = proc.pop_reports()
-    assert (r1.period, r1.phase, r1.cost, r1.excess_time_s, r1.t0_s) == (1, Phase.BASE, 10.0, 0.25, 0.0)
+    assert (r1.period, r1.phase, r1.cost, r1.excess_time_s, r1.t0_s) == (
+        1,
+        Phase.BASE,
+        10.0,
+        0.25,
+        0.0,
+    )
     feed(proc, 12.0)  # cost before the rest
     proc.on_rest(2, t0_s=4.25, end_s=8.25, ready_s=8.25)
     (r2,) = proc.pop_reports()
@@ -194,8 +222,16 @@ def test_unexpected_events_are_refused() -> None:
 
 @pytest.mark.parametrize(
     "bad",
-    [dict(gain=0.0), dict(gain=float("inf")), dict(error_bound=-1.0), dict(epsilon=float("nan")),
-     dict(max_periods=0), dict(backoff_factor=1.0), dict(gain_decay=1.5), dict(stop_rule="never")],
+    [
+        dict(gain=0.0),
+        dict(gain=float("inf")),
+        dict(error_bound=-1.0),
+        dict(epsilon=float("nan")),
+        dict(max_periods=0),
+        dict(backoff_factor=1.0),
+        dict(gain_decay=1.5),
+        dict(stop_rule="never"),
+    ],
 )
 def test_bad_settings_rejected(bad: dict) -> None:
     with pytest.raises(ValueError):
@@ -248,6 +284,8 @@ def test_aborted_period_is_reported_without_a_cost() -> None:
     _rest(proc, 2)
     assert [(r.period, r.cost) for r in proc.history] == [(1, 10.0), (2, None)]
     assert proc.frozen_at == 2 and proc.stopped
+
+
 # -- measured steps, bounded perturbation, min_improvement ----------------------------------
 
 
@@ -262,7 +300,13 @@ def test_measured_step_cycle_base_perturbed_trial_line() -> None:
     assert (p.phase, p.action, p.base) == (Phase.PERTURBED, Action.PERTURB, 1)
     p = feed(proc, 11.0)
     assert (p.phase, p.action, p.base, p.perturbed, p.gain, p.conjugate) == (
-        Phase.TRIAL, Action.TRIAL, 1, 2, 2.0, False)  # first trial: K(1), no earlier line
+        Phase.TRIAL,
+        Action.TRIAL,
+        1,
+        2,
+        2.0,
+        False,
+    )  # first trial: K(1), no earlier line
     p = feed_step(proc, 12.0, 1.5)  # a trial's cost is not judged; t* = 1.5 measured
     assert (p.phase, p.action, p.base, p.trial, p.gain) == (Phase.BASE, Action.LINE, 1, 3, 3.0)
     p = feed(proc, 5.0)
@@ -280,7 +324,13 @@ def test_conjugate_trial_without_descent_restarts_along_the_gradient() -> None:
     assert proc.current.conjugate
     p = feed_step(proc, 7.0, -0.2)  # no descent along the conjugate direction
     assert (p.phase, p.action, p.base, p.perturbed, p.conjugate, p.gain) == (
-        Phase.TRIAL, Action.TRIAL, 4, 5, False, 2.0)
+        Phase.TRIAL,
+        Action.TRIAL,
+        4,
+        5,
+        False,
+        2.0,
+    )
     p = feed_step(proc, 4.0, None)  # nor along −∇Γ: the paper's rule freezes on the best base
     assert proc.frozen_at == 7 and (p.phase, p.action, p.base) == (Phase.FROZEN, Action.REPLAY, 4)
 
@@ -298,7 +348,13 @@ def test_measured_line_base_that_rises_freezes_or_backs_off() -> None:
     feed(proc, 10.0, 11.0)
     feed_step(proc, 9.0, 2.0)  # line step 4.0
     p = feed(proc, 10.5)
-    assert (p.phase, p.action, p.base, p.perturbed, p.gain) == (Phase.TRIAL, Action.TRIAL, 1, 2, 0.5)
+    assert (p.phase, p.action, p.base, p.perturbed, p.gain) == (
+        Phase.TRIAL,
+        Action.TRIAL,
+        1,
+        2,
+        0.5,
+    )
     p = feed_step(proc, 9.5, 0.5)  # retry: shorter trial, then the line base at 0.25
     assert (p.action, p.gain) == (Action.LINE, 0.25)
     p = feed(proc, 8.0)
@@ -332,13 +388,23 @@ def test_incomplete_trial_repeats_with_the_same_step() -> None:
     feed(proc, 10.0, 11.0)
     again = proc.on_period_result(PeriodResult(3, None, complete=False))
     assert (again.period, again.action, again.base, again.perturbed, again.gain) == (
-        4, Action.TRIAL, 1, 2, 2.0)
+        4,
+        Action.TRIAL,
+        1,
+        2,
+        2.0,
+    )
 
 
 @pytest.mark.parametrize(
     "bad",
-    [dict(direction="conjugate"), dict(perturbation_amplitude=()),
-     dict(perturbation_amplitude=(1.0, -2.0)), dict(step_size="large"), dict(min_improvement=1.0)],
+    [
+        dict(direction="conjugate"),
+        dict(perturbation_amplitude=()),
+        dict(perturbation_amplitude=(1.0, -2.0)),
+        dict(step_size="large"),
+        dict(min_improvement=1.0),
+    ],
 )
 def test_bad_new_settings_rejected(bad: dict) -> None:
     with pytest.raises(ValueError):
@@ -348,8 +414,13 @@ def test_bad_new_settings_rejected(bad: dict) -> None:
 def test_measured_mode_survives_a_json_state_round_trip() -> None:
     import json
 
-    proc = make(step_size="measured", direction="conjugate", perturbation="bounded",
-                perturbation_amplitude=[4.0], min_improvement=0.01)
+    proc = make(
+        step_size="measured",
+        direction="conjugate",
+        perturbation="bounded",
+        perturbation_amplitude=[4.0],
+        min_improvement=0.01,
+    )
     proc.start()
     feed(proc, 10.0, 11.0)
     feed_step(proc, 12.0, 1.5)

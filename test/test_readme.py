@@ -15,7 +15,7 @@ PARAMETERS = ROOT / "docs" / "parameters.md"
 def test_parameter_table_matches_schema() -> None:
     text = PARAMETERS.read_text()
     begin, end = "<!-- parameters:begin -->\n", "\n<!-- parameters:end -->"
-    table = text[text.index(begin) + len(begin): text.index(end)]
+    table = text[text.index(begin) + len(begin) : text.index(end)]
     assert table == schema_markdown(), (
         "run: .venv/bin/python -m ham_rc_msgs_py.params docs/parameters.md"
     )

@@ -12,19 +12,25 @@ import subprocess
 from pathlib import Path
 
 import pytest
-
 from conftest import start_process, stop_process_group
+from ros_helpers import REPO, VENV_BIN, tail
+
 from ham_rc_learner.core.config import config_from_parameters, load_config
 from ham_rc_learner.twin import simulate
 from ham_rc_msgs_py import names
-from ros_helpers import REPO, VENV_BIN, tail
 
 UR5 = REPO / "config" / "ur5_tracking.yaml"
 #: base, perturbed, trial, base at the line minimum, perturbed, trial (conjugate), base
 PERIODS = 7
 RUN_TIMEOUT_S = 240.0  # ~35 s alone (7 periods of the UR5 in sim time); the CPU is shared
-UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-              "wrist_2_joint", "wrist_3_joint"]
+UR5_JOINTS = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+]
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +38,19 @@ def ur5_recorded(tmp_path_factory):
     """A 7-period sim-time run of the UR5 config, recorded to ``out/bag``: ``(out, bag)``."""
     out = tmp_path_factory.mktemp("ur5") / "run"
     record = out / "bag"
-    cmd = [str(VENV_BIN / "ham-rc"), "run", str(UR5), "--out", str(out), "--sim-time",
-           "--record", str(record), "--quiet",
-           "--ros-arg=-p", f"--ros-arg=supervisor:max_periods:={PERIODS}"]
+    cmd = [
+        str(VENV_BIN / "ham-rc"),
+        "run",
+        str(UR5),
+        "--out",
+        str(out),
+        "--sim-time",
+        "--record",
+        str(record),
+        "--quiet",
+        "--ros-arg=-p",
+        f"--ros-arg=supervisor:max_periods:={PERIODS}",
+    ]
     log = out.parent / "run.log"
     with open(log, "w") as f:
         proc = start_process(cmd, dict(os.environ), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
@@ -52,10 +68,19 @@ def ur5_recorded(tmp_path_factory):
 @pytest.mark.timeout(400)
 def test_ur5_sim_time_run_equals_twin(ur5_recorded) -> None:
     out, _ = ur5_recorded
-    twin = simulate(config_from_parameters({**load_config(UR5).values, "max_periods": PERIODS}),
-                    keep_signals=False)
+    twin = simulate(
+        config_from_parameters({**load_config(UR5).values, "max_periods": PERIODS}),
+        keep_signals=False,
+    )
     assert [r.phase.value for r in twin.reports] == [
-        "base", "perturbed", "trial", "base", "perturbed", "trial", "base"]
+        "base",
+        "perturbed",
+        "trial",
+        "base",
+        "perturbed",
+        "trial",
+        "base",
+    ]
     with open(out / "periods.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [int(r["period"]) for r in rows] == list(range(1, PERIODS + 1))
@@ -81,10 +106,10 @@ def test_ur5_bag_carries_six_named_joints_and_the_urdf(ur5_recorded) -> None:
     home = load_config(UR5)["home_position"]
     states, descriptions = [], []
     with open(path, "rb") as f:
-        reader = mcap.reader.make_reader(
-            f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
+        reader = mcap.reader.make_reader(f, decoder_factories=[mcap_ros2.decoder.DecoderFactory()])
         for schema, channel, _, decoded in reader.iter_decoded_messages(
-                topics=[names.JOINT_STATES, names.ROBOT_DESCRIPTION]):
+            topics=[names.JOINT_STATES, names.ROBOT_DESCRIPTION]
+        ):
             if channel.topic == names.JOINT_STATES:
                 assert schema.name == "sensor_msgs/msg/JointState"
                 states.append(decoded)

@@ -11,8 +11,10 @@
 Every node is a child process started by the ``spawn`` fixture (stopped at teardown); the
 test process listens and calls services through :class:`ros_helpers.StackListener`.
 """
+
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import signal
@@ -21,14 +23,14 @@ import time
 
 import pytest
 import yaml
-
 from conftest import _group_alive, start_process, stop_process_group
+from ros_helpers import CONFIG, REPO, StackListener, node_cmd, tail
+from test_packaging import colcon_env, resolve_ros2_run_executable
+
 from ham_rc_learner.core.config import config_from_parameters, load_config
 from ham_rc_learner.twin import simulate
 from ham_rc_msgs_py import names
 from ham_rc_msgs_py.params import SCHEMA
-from ros_helpers import CONFIG, REPO, StackListener, node_cmd, tail
-from test_packaging import colcon_env, resolve_ros2_run_executable
 
 SUPERVISOR = names.SUPERVISOR_NODE
 SRV = {name: f'/{SUPERVISOR}/{name}' for name in ('start', 'stop', 'reset', 'freeze', 'status')}
@@ -51,14 +53,19 @@ def launch(spawn, tmp_path):
     def _launch(exe, params_file=CONFIG, sim_time=True, **overrides):
         log = tmp_path / f'{exe}.log'
         with open(log, 'w') as out:
-            proc = spawn(node_cmd(exe, params_file, sim_time, **overrides), stdout=out,
-                         stderr=subprocess.STDOUT, cwd=REPO)
+            proc = spawn(
+                node_cmd(exe, params_file, sim_time, **overrides),
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                cwd=REPO,
+            )
         procs.append((exe, proc, log))
         return proc
 
     def logs(lines=15):
-        return '\n'.join(f'--- {exe} (exit {proc.poll()}):\n{tail(log, lines)}'
-                         for exe, proc, log in procs)
+        return '\n'.join(
+            f'--- {exe} (exit {proc.poll()}):\n{tail(log, lines)}' for exe, proc, log in procs
+        )
 
     _launch.procs = procs
     _launch.logs = logs
@@ -76,8 +83,10 @@ def start_stack(launch, **supervisor_overrides):
 def assert_alone(ros):
     """Fail with the diagnosis if another ham_rc stack shares this run's DDS domain."""
     twice = ros.foreign_nodes()
-    assert not twice, (f'nodes {twice} run twice in DDS domain {os.environ["ROS_DOMAIN_ID"]}: '
-                       'another test run shares it (set HAM_RC_TEST_DOMAIN_ID)')
+    assert not twice, (
+        f'nodes {twice} run twice in DDS domain {os.environ["ROS_DOMAIN_ID"]}: '
+        'another test run shares it (set HAM_RC_TEST_DOMAIN_ID)'
+    )
 
 
 def rel_diff(a, b):
@@ -87,13 +96,15 @@ def rel_diff(a, b):
 # ------------------------------------------------------------------------------------------
 # 1. sim time == offline twin
 
+
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(150)
 def test_sim_time_run_reproduces_offline_twin(launch):
     n = 20
-    twin = simulate(config_from_parameters({**load_config(CONFIG).values, 'max_periods': n}),
-                    keep_signals=False)
+    twin = simulate(
+        config_from_parameters({**load_config(CONFIG).values, 'max_periods': n}), keep_signals=False
+    )
     assert [r.period for r in twin.reports] == list(range(1, n + 1))
     assert twin.frozen_at is not None and twin.frozen_at < n, 'the run should cover the freeze'
 
@@ -111,8 +122,9 @@ def test_sim_time_run_reproduces_offline_twin(launch):
     assert order == sorted(order), 'reports arrive in period order'
     table = '\n'.join(f'{p:3d} {r}' for p, r in sorted(reports.items()))
     incomplete = [p for p, r in reports.items() if r['cost'] is None]
-    assert not incomplete, (f'periods {incomplete} incomplete: sim time must lose no sample\n'
-                            f'{table}\n{launch.logs()}')
+    assert not incomplete, (
+        f'periods {incomplete} incomplete: sim time must lose no sample\n{table}\n{launch.logs()}'
+    )
     for r in twin.reports:
         got = reports[r.period]
         where = f'period {r.period} (twin {r}):\n{table}'
@@ -135,14 +147,22 @@ def test_sim_time_run_of_tracking_fast_with_sensor_noise_equals_twin(launch, tmp
     """Bounded perturbation, measured steps and noisy samples: the ROS run is the twin's."""
     n = 7  # base, perturbed, trial, line base, perturbed, trial (conjugate), line base
     tree = yaml.safe_load((REPO / 'config' / 'tracking_fast.yaml').read_text())
-    tree['plant']['ros__parameters'].update({'sensor': {'position_noise': 1e-4,
-                                                         'velocity_noise': 1e-4, 'seed': 3}})
+    tree['plant']['ros__parameters'].update(
+        {'sensor': {'position_noise': 1e-4, 'velocity_noise': 1e-4, 'seed': 3}}
+    )
     tree['supervisor']['ros__parameters']['max_periods'] = n
     params = tmp_path / 'tracking_fast_noisy.yaml'
     params.write_text(yaml.safe_dump(tree, allow_unicode=True))
     twin = simulate(load_config(params), keep_signals=False)
     assert [r.phase.value for r in twin.reports] == [
-        'base', 'perturbed', 'trial', 'base', 'perturbed', 'trial', 'base']
+        'base',
+        'perturbed',
+        'trial',
+        'base',
+        'perturbed',
+        'trial',
+        'base',
+    ]
 
     with StackListener(procs=launch.procs) as ros:
         for exe in ('plant', 'learner', 'supervisor'):
@@ -166,6 +186,7 @@ def test_sim_time_run_of_tracking_fast_with_sensor_noise_equals_twin(launch, tmp
 # ------------------------------------------------------------------------------------------
 # 2. parameters through the parameter services, from this (another) process
 
+
 @pytest.fixture(scope='class')
 def idle_supervisor(tmp_path_factory):
     """A supervisor alone, in sim time with autostart false: it waits for `start`.
@@ -177,8 +198,13 @@ def idle_supervisor(tmp_path_factory):
     with open(log, 'w') as out:
         # Not through the function-scoped `spawn`; same process-group hygiene (conftest.py
         # made os.environ DDS-isolated at import).
-        proc = start_process(node_cmd('supervisor', autostart=False), dict(os.environ),
-                             stdout=out, stderr=subprocess.STDOUT, cwd=REPO)
+        proc = start_process(
+            node_cmd('supervisor', autostart=False),
+            dict(os.environ),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            cwd=REPO,
+        )
     procs = [('supervisor', proc, log)]
     try:
         with StackListener(procs=procs) as ros:
@@ -221,7 +247,10 @@ class TestIdleSupervisor:
         assert ros.get_parameters(SUPERVISOR, name) == before
         status = ros.status()  # the procedure's own settings did not move either
         assert (status['gain'], status['error_bound'], status['max_periods']) == (
-            status_before['gain'], status_before['error_bound'], status_before['max_periods'])
+            status_before['gain'],
+            status_before['error_bound'],
+            status_before['max_periods'],
+        )
         assert status['state'] == 'idle', 'autostart false: nothing runs until start'
         assert not ros.all_plans()
 
@@ -271,6 +300,7 @@ def test_gain_change_mid_run_applies_from_next_update(launch):
 # ------------------------------------------------------------------------------------------
 # 3. services
 
+
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(180)
@@ -279,8 +309,14 @@ def test_services_drive_the_procedure(launch):
         start_stack(launch, autostart=False, max_periods=40)
 
         # -- idle: nothing moves until start -------------------------------------------------
-        ros.wait(lambda: ros.count_publishers(names.PERIOD_RESULT) and ros.count_publishers(names.PLANT_EVENTS),
-                 STARTUP_S, 'the learner and the plant')
+        ros.wait(
+            lambda: (
+                ros.count_publishers(names.PERIOD_RESULT)
+                and ros.count_publishers(names.PLANT_EVENTS)
+            ),
+            STARTUP_S,
+            'the learner and the plant',
+        )
         ros.wait_state('idle', STARTUP_S)
         time.sleep(1.0)
         assert_alone(ros)
@@ -355,7 +391,11 @@ def test_services_drive_the_procedure(launch):
         ros.wait_state('running')
         plan = ros.wait_plan(s + 1)
         assert (plan['phase'], plan['action'], plan['base'], plan['perturbed']) == (
-            'base', 'initial', None, None), plan
+            'base',
+            'initial',
+            None,
+            None,
+        ), plan
         assert plan['error_bound'] == 0.02
         report = ros.wait_report(s + 1)
         assert report['phase'] == 'base'
@@ -373,6 +413,7 @@ def test_services_drive_the_procedure(launch):
 # ------------------------------------------------------------------------------------------
 # 4. `ros2 run ham_rc_plant plant` from a colcon install
 
+
 @pytest.mark.ros
 @pytest.mark.slow
 @pytest.mark.timeout(300)
@@ -383,9 +424,13 @@ def test_ros2_run_plant_from_colcon_install(colcon_install, spawn, tmp_path):
         with open(log, 'w') as out:
             # What `ros2 run ham_rc_plant plant --ros-args --params-file config/tracking.yaml`
             # executes, from the repository root, in real time.
-            proc = spawn([str(exe), '--ros-args', '--params-file', 'config/tracking.yaml'],
-                         env=colcon_env(colcon_install), cwd=REPO, stdout=out,
-                         stderr=subprocess.STDOUT)
+            proc = spawn(
+                [str(exe), '--ros-args', '--params-file', 'config/tracking.yaml'],
+                env=colcon_env(colcon_install),
+                cwd=REPO,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
         ros.procs.append(('plant', proc, log))
         ros.wait(lambda: ros.joint_state_count >= 20, STARTUP_S, 'joint states')
         msgs = list(ros.joint_states)
@@ -401,11 +446,12 @@ def test_ros2_run_plant_from_colcon_install(colcon_install, spawn, tmp_path):
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     assert stamps[0] > 0, 'real time: wall-clock stamps'
     # Stamped epoch + n / rate: 1 ms apart.
-    assert all((b - a) % 1_000_000 == 0 for a, b in zip(stamps, stamps[1:]))
+    assert all((b - a) % 1_000_000 == 0 for a, b in itertools.pairwise(stamps))
 
 
 # ------------------------------------------------------------------------------------------
 # 5. a bad parameter file
+
 
 def _bad_params_file(tmp_path, node, **changes):
     tree = yaml.safe_load(CONFIG.read_text())
@@ -417,20 +463,30 @@ def _bad_params_file(tmp_path, node, **changes):
 
 @pytest.mark.ros
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize('node,changes,named', [
-    pytest.param('supervisor', {'error_bound': -1.0}, 'error_bound', id='supervisor-error_bound'),
-    pytest.param('supervisor', {'gain': float('nan')}, 'gain', id='supervisor-gain-nan'),
-    pytest.param('supervisor', {'stop_rule': 'sometimes'}, 'stop_rule', id='supervisor-stop_rule'),
-    pytest.param('plant', {'kp': [-1.0, 100.0]}, 'kp', id='plant-kp'),
-    pytest.param('supervisor', {'autostart': 'maybe'}, 'autostart', id='supervisor-autostart-type'),
-    pytest.param('supervisor', {'freeze_replay': 3}, 'freeze_replay', id='supervisor-str-type'),
-])
+@pytest.mark.parametrize(
+    'node,changes,named',
+    [
+        pytest.param(
+            'supervisor', {'error_bound': -1.0}, 'error_bound', id='supervisor-error_bound'
+        ),
+        pytest.param('supervisor', {'gain': float('nan')}, 'gain', id='supervisor-gain-nan'),
+        pytest.param(
+            'supervisor', {'stop_rule': 'sometimes'}, 'stop_rule', id='supervisor-stop_rule'
+        ),
+        pytest.param('plant', {'kp': [-1.0, 100.0]}, 'kp', id='plant-kp'),
+        pytest.param(
+            'supervisor', {'autostart': 'maybe'}, 'autostart', id='supervisor-autostart-type'
+        ),
+        pytest.param('supervisor', {'freeze_replay': 3}, 'freeze_replay', id='supervisor-str-type'),
+    ],
+)
 def test_bad_parameter_file_one_line_error(spawn, tmp_path, node, changes, named):
     path = _bad_params_file(tmp_path, node, **changes)
-    proc = spawn(node_cmd(node, path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                 text=True, cwd=REPO)
+    proc = spawn(
+        node_cmd(node, path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO
+    )
     try:
-        out, err = proc.communicate(timeout=30)
+        _out, err = proc.communicate(timeout=30)
     except subprocess.TimeoutExpired:
         pytest.fail(f'{node} did not exit on a bad parameter file')
     assert proc.returncode == 2, f'exit {proc.returncode}\n{err}'
@@ -453,8 +509,20 @@ def test_real_time_run_loses_no_sample(spawn, tmp_path):
     from ham_rc_learner.core.results import read_periods_csv
 
     out = tmp_path / 'rt'
-    cmd = [sys.executable, '-m', 'ham_rc_learner.cli', 'run', str(CONFIG), '--out', str(out),
-           '--ros-arg=-p', '--ros-arg=supervisor:max_periods:=3', '--timeout', '90', '--quiet']
+    cmd = [
+        sys.executable,
+        '-m',
+        'ham_rc_learner.cli',
+        'run',
+        str(CONFIG),
+        '--out',
+        str(out),
+        '--ros-arg=-p',
+        '--ros-arg=supervisor:max_periods:=3',
+        '--timeout',
+        '90',
+        '--quiet',
+    ]
     proc = spawn(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     output, _ = proc.communicate(timeout=110)
     assert proc.returncode == 0, output

@@ -9,6 +9,7 @@ input stays within the limit, learning ends lower, and the reports flag the clip
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +26,9 @@ LIMIT = 80.0  # N m: the paper's input peaks near 116 N m
 
 def tight(**changes):
     base = load_config(CONFIG)
-    return config_from_parameters({**base.values, "input_limit": [LIMIT, LIMIT],
-                                   "max_periods": 40, **changes})
+    return config_from_parameters(
+        {**base.values, "input_limit": [LIMIT, LIMIT], "max_periods": 40, **changes}
+    )
 
 
 @pytest.fixture(scope="module")
@@ -61,10 +63,9 @@ def test_the_projected_update_learns_better(projected, windup) -> None:
 def test_accepted_base_costs_fall_until_the_freeze(projected) -> None:
     frozen = projected.frozen_at
     assert frozen is not None
-    accepted = [r.cost for r in projected.reports
-                if r.phase is Phase.BASE and r.period < frozen]
+    accepted = [r.cost for r in projected.reports if r.phase is Phase.BASE and r.period < frozen]
     assert len(accepted) >= 5
-    assert all(b < a for a, b in zip(accepted, accepted[1:], strict=False))
+    assert all(b < a for a, b in itertools.pairwise(accepted))
     first = projected.reports[0].cost
     assert accepted[-1] < first / 20  # it still learns, within the limit
 
@@ -78,22 +79,40 @@ def test_the_summary_says_which_periods_were_clipped(projected) -> None:
 def test_the_ros_run_equals_the_twin_and_reports_the_clipping(spawn, tmp_path) -> None:
     import subprocess
 
-    from ham_rc_learner.core.results import read_periods_csv
     from ros_helpers import REPO, VENV_BIN, StackListener
+
+    from ham_rc_learner.core.results import read_periods_csv
 
     periods = 8
     twin = simulate(tight(max_periods=periods))
     out = tmp_path / "run"
     with StackListener() as ros:
-        proc = spawn([str(VENV_BIN / "ham-rc"), "run", str(CONFIG), "--out", str(out),
-                      "--sim-time", "--quiet", "--timeout", "150",
-                      f"--ros-arg=-p", f"--ros-arg=plant:input_limit:=[{LIMIT},{LIMIT}]",
-                      "--ros-arg=-p", f"--ros-arg=supervisor:max_periods:={periods}"],
-                     stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, cwd=REPO, grace=15.0)
+        proc = spawn(
+            [
+                str(VENV_BIN / "ham-rc"),
+                "run",
+                str(CONFIG),
+                "--out",
+                str(out),
+                "--sim-time",
+                "--quiet",
+                "--timeout",
+                "150",
+                "--ros-arg=-p",
+                f"--ros-arg=plant:input_limit:=[{LIMIT},{LIMIT}]",
+                "--ros-arg=-p",
+                f"--ros-arg=supervisor:max_periods:={periods}",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.STDOUT,
+            cwd=REPO,
+            grace=15.0,
+        )
         assert proc.wait(timeout=170) == 0
         ros.wait_report(periods, 10.0)
         flagged = sorted(p for p, r in ros.reports.items() if r["input_clipped"])
     rows = read_periods_csv(out / "periods.csv")
     assert [(r.period, r.phase, r.cost, r.excess_time_s) for r in rows] == [
-        (r.period, r.phase, r.cost, r.excess_time_s) for r in twin.reports]
+        (r.period, r.phase, r.cost, r.excess_time_s) for r in twin.reports
+    ]
     assert flagged == [p for p in twin.clipped if p <= periods] and flagged

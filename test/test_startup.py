@@ -23,11 +23,11 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import UInt64
+from test_faults import BASE, N, launch  # noqa: F401 - launch is a fixture
 
 from ham_rc_msgs.msg import Feedforward as FeedforwardMsg
 from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.conversions import Feedforward, feedforward_to_msg
-from test_faults import BASE, N, launch  # noqa: F401 - launch is a fixture
 
 JOINTS = tuple(BASE["joint_names"])
 
@@ -38,7 +38,7 @@ def _stamp(msg: JointState) -> int:
 
 @pytest.mark.ros
 @pytest.mark.timeout(90)
-def test_plant_waits_for_each_consumers_subscription(launch) -> None:  # noqa: F811 - fixture
+def test_plant_waits_for_each_consumers_subscription(launch) -> None:
     context = Context()
     rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     executor = SingleThreadedExecutor(context=context)
@@ -49,6 +49,7 @@ def test_plant_waits_for_each_consumers_subscription(launch) -> None:  # noqa: F
         def _on(msg: JointState) -> None:
             with lock:
                 got[who].append(_stamp(msg))
+
         return _on
 
     try:

@@ -66,13 +66,24 @@ def test_local_sweep_rows_are_the_twins_results(local_sweep: Path) -> None:
     assert header_of(local_sweep) == ["supervisor:gain", "supervisor:error_bound", *ROW_FIELDS]
     rows = rows_of(local_sweep)
     assert [(r["supervisor:gain"], r["supervisor:error_bound"]) for r in rows] == [
-        ("2000.0", "0.01"), ("2000.0", "0.02"), ("5000.0", "0.01"), ("5000.0", "0.02")]
+        ("2000.0", "0.01"),
+        ("2000.0", "0.02"),
+        ("5000.0", "0.01"),
+        ("5000.0", "0.02"),
+    ]
     base = load_config(TRACKING)
     for row in rows:
         assert row["status"] == "ok"
-        direct = simulate(config_from_parameters({
-            **base.values, "gain": float(row["supervisor:gain"]),
-            "error_bound": float(row["supervisor:error_bound"]), "max_periods": 4}))
+        direct = simulate(
+            config_from_parameters(
+                {
+                    **base.values,
+                    "gain": float(row["supervisor:gain"]),
+                    "error_bound": float(row["supervisor:error_bound"]),
+                    "max_periods": 4,
+                }
+            )
+        )
         summary = direct.summary()
         assert row["final_cost"] == repr(summary["final_cost"])  # bit for bit
         assert row["initial_cost"] == repr(summary["initial_cost"])
@@ -88,7 +99,12 @@ def test_local_sweep_point_folders_rerun_to_the_same_result(local_sweep: Path) -
     finals = {r["final_cost"] for r in rows_of(local_sweep)}
     for folder in folders:
         assert {p.name for p in folder.iterdir()} >= {
-            "parameters.yaml", "periods.csv", "summary.json", "trajectories.npz", "point.json"}
+            "parameters.yaml",
+            "periods.csv",
+            "summary.json",
+            "trajectories.npz",
+            "point.json",
+        }
         again = simulate(load_config(folder / "parameters.yaml"))
         assert repr(again.summary()["final_cost"]) in finals
         stored = json.loads((folder / "point.json").read_text())
@@ -100,8 +116,10 @@ def test_local_sweep_report_ranks_best_first(local_sweep: Path) -> None:
     table = [line for line in text.splitlines() if line.startswith("| ") and "rank" not in line]
     ranked_ids = [line.rsplit("[", 1)[1].split("]")[0] for line in table]
     assert sorted(ranked_ids) == sorted(p.name for p in (local_sweep / "points").iterdir())
-    costs = [json.loads((local_sweep / "points" / i / "point.json").read_text())["row"][
-        "final_cost"] for i in ranked_ids]
+    costs = [
+        json.loads((local_sweep / "points" / i / "point.json").read_text())["row"]["final_cost"]
+        for i in ranked_ids
+    ]
     assert costs == sorted(costs) and len(set(costs)) > 1
     figure = local_sweep / "sweep_final_cost.png"
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -124,13 +142,40 @@ def test_dask_sweep_equals_local(local_sweep: Path, spawn, tmp_path: Path) -> No
 
     info = tmp_path / "scheduler.json"
     logs = (tmp_path / "scheduler.log").open("w"), (tmp_path / "workers.log").open("w")
-    spawn([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-           "--scheduler-file", str(info)], stdout=logs[0], stderr=subprocess.STDOUT)
+    spawn(
+        [
+            str(DASK),
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(info),
+        ],
+        stdout=logs[0],
+        stderr=subprocess.STDOUT,
+    )
     wait_for(lambda: info.exists() and "address" in info.read_text(), 60, "the scheduler")
     address = json.loads(info.read_text())["address"]
-    spawn([str(DASK), "worker", "--scheduler-file", str(info), "--nworkers", "2", "--nthreads",
-           "1", "--no-dashboard", "--local-directory", str(tmp_path / "workers")],
-          stdout=logs[1], stderr=subprocess.STDOUT)
+    spawn(
+        [
+            str(DASK),
+            "worker",
+            "--scheduler-file",
+            str(info),
+            "--nworkers",
+            "2",
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+            "--local-directory",
+            str(tmp_path / "workers"),
+        ],
+        stdout=logs[1],
+        stderr=subprocess.STDOUT,
+    )
     with Client(address, timeout=30, set_as_default=False) as client:
         client.wait_for_workers(2, timeout=90)
     out = tmp_path / "dask"
@@ -140,9 +185,11 @@ def test_dask_sweep_equals_local(local_sweep: Path, spawn, tmp_path: Path) -> No
     assert [r["final_cost"] for r in remote] == [r["final_cost"] for r in local]
     for a, b in zip(local, remote, strict=True):
         assert {k: v for k, v in a.items() if k != "wall_s"} == {
-            k: v for k, v in b.items() if k != "wall_s"}
+            k: v for k, v in b.items() if k != "wall_s"
+        }
     assert sorted(p.name for p in (out / "points").iterdir()) == sorted(
-        p.name for p in (local_sweep / "points").iterdir())
+        p.name for p in (local_sweep / "points").iterdir()
+    )
     for log in logs:
         log.close()
 
@@ -165,8 +212,10 @@ BAD = [
     (["--grid", "supervisor:gain"], "expected KEY=VALUES"),
     (["--grid", "supervisor:gain=1,1.0"], "supervisor:gain: value 1.0 given twice"),
     (["--grid", "supervisor:gain=1", "--grid", "supervisor:gain=2"], "given twice"),
-    (["--grid", "supervisor:gain=1", "--set", "supervisor:error_bound=0"],
-     "supervisor:error_bound: must be > 0"),
+    (
+        ["--grid", "supervisor:gain=1", "--set", "supervisor:error_bound=0"],
+        "supervisor:error_bound: must be > 0",
+    ),
     (["--grid", "supervisor:gain=1", "--set", "supervisor:gain=2"], "supervisor:gain: given twice"),
     # each value valid alone, the second point's config is not: refused before the first runs
     (["--grid", "period_s=4.0,0.0015"], "point period_s=0.0015: period_s"),
@@ -243,12 +292,24 @@ def test_ctrl_c_keeps_finished_points_and_resume_finishes(tmp_path: Path, spawn,
     out = tmp_path / "out"
     grid = ["--grid", "supervisor:gain=2000,3000,4000,5000,6000,7000,8000,9000"]
     settings = ["--set", "supervisor:max_periods=8"]
-    cmd = [str(Path(sys.executable).parent / "ham-rc"), "sweep", str(TRACKING), *grid,
-           *settings, "--out", str(out), "--workers", "1"]
+    cmd = [
+        str(Path(sys.executable).parent / "ham-rc"),
+        "sweep",
+        str(TRACKING),
+        *grid,
+        *settings,
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+    ]
     proc = spawn(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv_path = out / "sweep.csv"
-    wait_for(lambda: csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2, 120,
-             "the first finished point")
+    wait_for(
+        lambda: csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2,
+        120,
+        "the first finished point",
+    )
     os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C does: the sweep and its workers
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -279,14 +340,19 @@ def test_run_points_with_any_function_and_executor() -> None:
 
 def test_expand_and_point_ids() -> None:
     assert expand({"a": [1, 2], "b": ["x", "y"]}) == [
-        {"a": 1, "b": "x"}, {"a": 1, "b": "y"}, {"a": 2, "b": "x"}, {"a": 2, "b": "y"}]
+        {"a": 1, "b": "x"},
+        {"a": 1, "b": "y"},
+        {"a": 2, "b": "x"},
+        {"a": 2, "b": "y"},
+    ]
     values = {"gain": 5000.0, "kp": [100.0, 100.0]}
     assert point_id(values) == point_id(dict(reversed(values.items())))
     assert point_id(values) != point_id({**values, "gain": math.nextafter(5000.0, 1e9)})
-    code = ("from ham_rc_learner.sweep import point_id; "
-            "print(point_id({'kp': [100.0, 100.0], 'gain': 5000.0}))")
-    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           check=True)
+    code = (
+        "from ham_rc_learner.sweep import point_id; "
+        "print(point_id({'kp': [100.0, 100.0], 'gain': 5000.0}))"
+    )
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert other.stdout.strip() == point_id(values)
 
 
