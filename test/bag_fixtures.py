@@ -313,19 +313,7 @@ def write_bag(
         emit(
             t,
             names.PLAN,
-            _record(
-                "plan",
-                {
-                    "period": plan.period,
-                    "phase": plan.phase,
-                    "action": plan.action,
-                    "base": plan.base,
-                    "perturbed": plan.perturbed,
-                    "gain": plan.gain,
-                    "epsilon": plan.epsilon,
-                    "error_bound": plan.error_bound,
-                },
-            ),
+            _record("plan", plan.to_dict()),  # as the supervisor publishes it
         )
         emit(
             t + 5,

@@ -172,24 +172,7 @@ class SupervisorNode(Node):
         return "already running"
 
     def _send(self, plan: PeriodPlan) -> None:
-        self.pub_plan.publish(
-            record_to_msg(
-                "plan",
-                {
-                    "period": plan.period,
-                    "phase": plan.phase,
-                    "action": plan.action,
-                    "base": plan.base,
-                    "perturbed": plan.perturbed,
-                    "gain": plan.gain,
-                    "epsilon": plan.epsilon,
-                    "error_bound": plan.error_bound,
-                    "trial": plan.trial,
-                    "amplitude": list(plan.amplitude),
-                    "conjugate": plan.conjugate,
-                },
-            )
-        )
+        self.pub_plan.publish(record_to_msg("plan", plan.to_dict()))
 
     def _on_result(self, msg: PeriodResultMsg) -> None:
         try:
