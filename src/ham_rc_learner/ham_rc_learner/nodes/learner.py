@@ -63,9 +63,8 @@ class LearnerNode(Node):
         self.learner = self.config.learner()  # n joints, the per-joint gain weights
         self.buffer = PeriodBuffer(self.config.n_samples)
         self.rate_hz = self.config.rate_hz
-        self.epoch_ns: int | None = None
         self._early: list[JointState] = []  # samples before the plant's epoch is known
-        self._events = PlantEventCheck(self.config.rate_hz, self.config.n_samples)
+        self._events = PlantEventCheck(self.config.rate_hz, self.config.n_samples)  # the epoch
         self.joint_names = tuple(values["joint_names"])
         self._done_plans: set[int] = set()
         self.checkpoint = values["checkpoint_path"]
@@ -103,7 +102,7 @@ class LearnerNode(Node):
 
     # -- samples --------------------------------------------------------------------------
     def _on_sample(self, msg: JointState) -> None:
-        if self.epoch_ns is None:  # the plant's epoch arrives with its first event
+        if self._events.epoch_ns is None:  # the plant's epoch arrives with its first event
             self._early.append(msg)
             if len(self._early) > 2 * self.config.n_samples:
                 del self._early[: len(self._early) - 2 * self.config.n_samples]
@@ -113,9 +112,10 @@ class LearnerNode(Node):
             self._ack()
 
     def _take_sample(self, msg: JointState) -> None:
-        assert self.epoch_ns is not None
+        epoch_ns = self._events.epoch_ns
+        assert epoch_ns is not None
         try:
-            n, q = sample_of(msg, self.joint_names, self.epoch_ns, self.rate_hz)
+            n, q = sample_of(msg, self.joint_names, epoch_ns, self.rate_hz)
         except MessageError as exc:
             log_limited(self, "warning", f"joint state dropped: {exc}")
             return
@@ -137,12 +137,12 @@ class LearnerNode(Node):
             return
         if kind not in ("period_started", "rest_ended"):
             return
-        problem = self._events.problem(kind, f)
+        first = self._events.epoch_ns is None
+        problem = self._events.problem(kind, f)  # takes the epoch from the first event that fits
         if problem is not None:
             log_limited(self, "warning", f"plant event ignored: {problem}")
             return
-        if self.epoch_ns is None:
-            self.epoch_ns = f["epoch_ns"]
+        if first:
             early, self._early = self._early, []
             for sample in early:
                 self._take_sample(sample)
