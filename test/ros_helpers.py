@@ -1,6 +1,7 @@
 """Helpers for the tests that start ham_rc nodes (see test_ros_stack.py).
 
-* :func:`node_cmd` builds the command line of a node, as ``ros2 run`` users would type it;
+* :func:`node_cmd` builds the command line of a node, as ``ros2 run`` users would type it,
+  and :func:`run_cmd` that of ``ham-rc run`` in sim time;
 * :class:`StackListener` is an in-process rclpy node (own context, own spin thread) that
   records the supervisor's reports, plans and states, calls services and parameter
   services (as ``ros2 service call`` / ``ros2 param`` do, from another process than the
@@ -45,6 +46,51 @@ def node_cmd(
         text = ('true' if value else 'false') if isinstance(value, bool) else value
         cmd += ['-p', f'{exe}:{name}:={text}']
     return cmd
+
+
+def run_cmd(
+    out: Path,
+    *params: str,
+    config: Path = CONFIG,
+    timeout: float | None = None,
+    options: Iterable[str] = (),
+) -> list[str]:
+    """Return ``ham-rc run CONFIG --out OUT --sim-time --quiet [--timeout T] [options]`` with
+    ``--ros-arg=-p --ros-arg=P`` for each of ``params`` (``node:name:=value``)."""
+    cmd = [
+        str(VENV_BIN / 'ham-rc'),
+        'run',
+        str(config),
+        '--out',
+        str(out),
+        '--sim-time',
+        '--quiet',
+        *options,
+    ]
+    if timeout is not None:
+        cmd += ['--timeout', f'{timeout:g}']
+    for param in params:
+        cmd += ['--ros-arg=-p', f'--ros-arg={param}']
+    return cmd
+
+
+def run_to_end(cmd: list[str], log: Path, timeout: float, extra_log: Path | None = None) -> None:
+    """Run ``cmd`` (a ``ham-rc run``) in its own process group with its output in ``log``;
+    AssertionError with the tail of ``log`` (and of ``extra_log``) if it times out or fails."""
+    import os
+    import subprocess
+
+    from conftest import start_process, stop_process_group
+
+    with open(log, 'w') as f:
+        proc = start_process(cmd, dict(os.environ), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
+    try:
+        code = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        stop_process_group(proc)
+        raise AssertionError(f'{" ".join(cmd)} timed out:\n{tail(log)}') from None
+    more = f'\n{extra_log.name}: {tail(extra_log)}' if extra_log is not None else ''
+    assert code == 0, f'{" ".join(cmd)} exited with {code}:\n{tail(log)}{more}'
 
 
 def tail(path: Path, lines: int = 30) -> str:

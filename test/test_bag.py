@@ -31,8 +31,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import start_process, stop_process_group
-from ros_helpers import CONFIG, REPO, VENV_BIN, tail
+from ros_helpers import CONFIG, REPO, VENV_BIN, run_cmd, run_to_end, tail
 
 from ham_rc_msgs_py import bag, names
 
@@ -41,22 +40,12 @@ RUN_TIMEOUT_S = 240.0  # a 4-period sim-time run takes ~12 s alone; CPU is share
 
 
 # -- commands ------------------------------------------------------------------------------
-def run_cmd(out: Path, record: Path, storage: str = 'mcap') -> list[str]:
-    return [
-        str(VENV_BIN / 'ham-rc'),
-        'run',
-        str(CONFIG),
-        '--out',
-        str(out),
-        '--sim-time',
-        '--record',
-        str(record),
-        '--storage',
-        storage,
-        '--quiet',
-        '--ros-arg=-p',
-        f'--ros-arg=supervisor:max_periods:={PERIODS}',
-    ]
+def recorded_run_cmd(out: Path, record: Path, storage: str = 'mcap') -> list[str]:
+    return run_cmd(
+        out,
+        f'supervisor:max_periods:={PERIODS}',
+        options=('--record', str(record), '--storage', storage),
+    )
 
 
 def play_cmd(*args: str) -> list[str]:
@@ -208,19 +197,8 @@ def recorded(tmp_path_factory):
     """A 4-period sim-time run recorded to ``out/bag`` (MCAP); returns ``(out, bag)``."""
     out = tmp_path_factory.mktemp('recorded') / 'run'
     record = out / 'bag'
-    cmd = run_cmd(out, record)
-    log = out.parent / 'run.log'
-    with open(log, 'w') as f:
-        proc = start_process(cmd, dict(os.environ), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
-    try:
-        code = proc.wait(timeout=RUN_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        stop_process_group(proc)
-        raise AssertionError(f'the recorded run timed out:\n{tail(log)}') from None
-    assert code == 0, (
-        f'{" ".join(cmd)} exited with {code}:\n{tail(log)}\n'
-        f'recorder: {tail(out / "logs" / "recorder.log")}'
-    )
+    cmd = recorded_run_cmd(out, record)
+    run_to_end(cmd, out.parent / 'run.log', RUN_TIMEOUT_S, out / 'logs' / 'recorder.log')
     return out, record
 
 

@@ -42,7 +42,15 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from ros_domain import reserve_domains
-from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener, node_cmd, tail, wait_until
+from ros_helpers import (
+    CONFIG,
+    REPO,
+    StackListener,
+    node_cmd,
+    run_cmd,
+    tail,
+    wait_until,
+)
 
 from ham_rc_learner.core.checkpoint import load_checkpoint
 from ham_rc_learner.core.config import config_from_parameters, load_config
@@ -904,19 +912,7 @@ def test_ham_rc_run_exits_1_on_a_supervisor_fault(spawn, tmp_path):
     out = tmp_path / 'run'
     with open(tmp_path / 'stdout', 'w') as stdout, open(tmp_path / 'stderr', 'w') as stderr:
         proc = spawn(
-            [
-                str(VENV_BIN / 'ham-rc'),
-                'run',
-                str(CONFIG),
-                '--out',
-                str(out),
-                '--sim-time',
-                '--quiet',
-                '--timeout',
-                '60',
-                '--ros-arg=-p',
-                '--ros-arg=plant:max_rest_s:=0.1',
-            ],
+            run_cmd(out, 'plant:max_rest_s:=0.1', timeout=60),
             stdout=stdout,
             stderr=stderr,
             cwd=REPO,
@@ -1201,19 +1197,7 @@ def test_two_runs_in_two_domains_are_independent(spawn, ros_env, tmp_path):
         out = tmp_path / name
         with open(tmp_path / f'{name}.stdout', 'w') as log:
             proc = spawn(
-                [
-                    str(VENV_BIN / 'ham-rc'),
-                    'run',
-                    str(CONFIG),
-                    '--out',
-                    str(out),
-                    '--sim-time',
-                    '--quiet',
-                    '--timeout',
-                    '120',
-                    '--ros-arg=-p',
-                    f'--ros-arg=supervisor:max_periods:={periods[name]}',
-                ],
+                run_cmd(out, f'supervisor:max_periods:={periods[name]}', timeout=120),
                 env=env,
                 stdout=log,
                 stderr=subprocess.STDOUT,

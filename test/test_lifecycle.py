@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener
+from ros_helpers import CONFIG, REPO, VENV_BIN, StackListener, run_cmd
 from test_faults import FaultListener, launch  # noqa: F401 - launch is a fixture
 
 from ham_rc_msgs_py import names
@@ -94,19 +94,7 @@ def test_ham_rc_run_drives_the_plant_to_active(spawn, tmp_path) -> None:
     out = tmp_path / "run"
     with open(tmp_path / "stdout", "w") as stdout:
         proc = spawn(
-            [
-                str(VENV_BIN / "ham-rc"),
-                "run",
-                str(CONFIG),
-                "--out",
-                str(out),
-                "--sim-time",
-                "--quiet",
-                "--timeout",
-                "120",
-                "--ros-arg=-p",
-                "--ros-arg=supervisor:max_periods:=8",
-            ],  # room to ask
+            run_cmd(out, "supervisor:max_periods:=8", timeout=120),  # room to ask
             stdout=stdout,
             stderr=subprocess.STDOUT,
             cwd=REPO,

@@ -7,13 +7,11 @@ joints (names and positions, read by the independent MCAP reader mcap_ros2) and 
 from __future__ import annotations
 
 import csv
-import os
-import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import start_process, stop_process_group
-from ros_helpers import REPO, VENV_BIN, tail
+from ros_helpers import REPO, run_cmd, run_to_end
+from test_n_joints import UR5_JOINTS
 
 from ham_rc_learner.core.config import config_from_parameters, load_config
 from ham_rc_learner.twin import simulate
@@ -23,14 +21,6 @@ UR5 = REPO / "config" / "ur5_tracking.yaml"
 #: base, perturbed, trial, base at the line minimum, perturbed, trial (conjugate), base
 PERIODS = 7
 RUN_TIMEOUT_S = 240.0  # ~35 s alone (7 periods of the UR5 in sim time); the CPU is shared
-UR5_JOINTS = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-]
 
 
 @pytest.fixture(scope="module")
@@ -38,28 +28,10 @@ def ur5_recorded(tmp_path_factory):
     """A 7-period sim-time run of the UR5 config, recorded to ``out/bag``: ``(out, bag)``."""
     out = tmp_path_factory.mktemp("ur5") / "run"
     record = out / "bag"
-    cmd = [
-        str(VENV_BIN / "ham-rc"),
-        "run",
-        str(UR5),
-        "--out",
-        str(out),
-        "--sim-time",
-        "--record",
-        str(record),
-        "--quiet",
-        "--ros-arg=-p",
-        f"--ros-arg=supervisor:max_periods:={PERIODS}",
-    ]
-    log = out.parent / "run.log"
-    with open(log, "w") as f:
-        proc = start_process(cmd, dict(os.environ), stdout=f, stderr=subprocess.STDOUT, cwd=REPO)
-    try:
-        code = proc.wait(timeout=RUN_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        stop_process_group(proc)
-        raise AssertionError(f"the UR5 run timed out:\n{tail(log)}") from None
-    assert code == 0, f"{' '.join(cmd)} exited with {code}:\n{tail(log)}"
+    cmd = run_cmd(
+        out, f"supervisor:max_periods:={PERIODS}", config=UR5, options=("--record", str(record))
+    )
+    run_to_end(cmd, out.parent / "run.log", RUN_TIMEOUT_S)
     return out, record
 
 

@@ -79,7 +79,7 @@ def test_the_summary_says_which_periods_were_clipped(projected) -> None:
 def test_the_ros_run_equals_the_twin_and_reports_the_clipping(spawn, tmp_path) -> None:
     import subprocess
 
-    from ros_helpers import REPO, VENV_BIN, StackListener
+    from ros_helpers import REPO, StackListener, run_cmd
 
     from ham_rc_learner.core.results import read_periods_csv
 
@@ -88,21 +88,12 @@ def test_the_ros_run_equals_the_twin_and_reports_the_clipping(spawn, tmp_path) -
     out = tmp_path / "run"
     with StackListener() as ros:
         proc = spawn(
-            [
-                str(VENV_BIN / "ham-rc"),
-                "run",
-                str(CONFIG),
-                "--out",
-                str(out),
-                "--sim-time",
-                "--quiet",
-                "--timeout",
-                "150",
-                "--ros-arg=-p",
-                f"--ros-arg=plant:input_limit:=[{LIMIT},{LIMIT}]",
-                "--ros-arg=-p",
-                f"--ros-arg=supervisor:max_periods:={periods}",
-            ],
+            run_cmd(
+                out,
+                f"plant:input_limit:=[{LIMIT},{LIMIT}]",
+                f"supervisor:max_periods:={periods}",
+                timeout=150,
+            ),
             stdout=subprocess.DEVNULL,
             stderr=subprocess.STDOUT,
             cwd=REPO,
