@@ -42,6 +42,7 @@ from ham_rc_msgs_py import names, qos
 from ham_rc_msgs_py.checks import PlantEventCheck
 from ham_rc_msgs_py.conversions import MessageError, record_from_msg, record_to_msg
 from ham_rc_msgs_py.errors import HamRcError
+from ham_rc_msgs_py.graph import EndpointNames
 from ham_rc_msgs_py.params import ConfigError, params_for, validate_parameters, validate_value
 from ham_rc_msgs_py.ros_params import declare_schema_parameters, schema_validator
 from ham_rc_msgs_py.runtime import decoded_record, guarded, log_limited, run_node
@@ -118,6 +119,7 @@ class SupervisorNode(Node):
         self.create_service(SetBool, names.SRV_FREEZE, self._srv_freeze)
         self.create_service(Trigger, names.SRV_STATUS, self._srv_status)
         self._peers_seen: set[str] = set()
+        self._endpoints = EndpointNames()  # names that outlive the graph's lapses
         self.create_timer(0.5, self._watch_peers, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_state()
         if values["autostart"] and not restored:
@@ -257,7 +259,10 @@ class SupervisorNode(Node):
         on a project topic (it could feed the learner samples or the plant inputs): the state
         is then ``degraded``, with the detail; it goes back once all is well again."""
         publishers = {
-            topic: {info.node_name for info in self.get_publishers_info_by_topic(topic)}
+            topic: self._endpoints.nodes(
+                (info.endpoint_gid, info.node_name)
+                for info in self.get_publishers_info_by_topic(topic)
+            )
             for topic in _OWNERS
         }
         problems = []
