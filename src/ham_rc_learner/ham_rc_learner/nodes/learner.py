@@ -204,10 +204,6 @@ class LearnerNode(Node):
             failed = PeriodResult(plan.period, None, False, 0, None, None, why)
             self.trust.publish(self.pub_result, failed)
             return
-        self._done_plans.add(plan.period)
-        if len(self._done_plans) > DONE_PLANS:
-            self._done_plans = set(sorted(self._done_plans)[-DONE_PLANS:])
-        self._save()
         ff = Feedforward(
             plan.period,
             plan.error_bound,
@@ -217,7 +213,15 @@ class LearnerNode(Node):
             self.rate_hz,
             self._now_ns(),
         )
+        # Published before the plan is saved as done: a learner killed in between resumes
+        # without it, gets the plan again (transient-local) and sends the same input again,
+        # which the plant takes once. Saved first, a kill in between left a plan marked done
+        # whose input never went out, and the run stalled until result_timeout_s.
         self.trust.publish(self.pub_ff, ff)
+        self._done_plans.add(plan.period)
+        if len(self._done_plans) > DONE_PLANS:
+            self._done_plans = set(sorted(self._done_plans)[-DONE_PLANS:])
+        self._save()
 
     def _now_ns(self) -> int:
         """The plant's time of the newest sample (sim time: the clock is the plant's own
