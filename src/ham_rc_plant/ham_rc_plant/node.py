@@ -40,6 +40,7 @@ import contextlib
 import functools
 import gc
 import json
+import math
 import os
 import queue
 import sys
@@ -93,6 +94,7 @@ from ham_rc_plant.realtime import DeadlineClock
 __all__ = ["PlantNode", "main"]
 
 MATCH_WAIT_S = 5.0  # sim time: how long an unmatched foreign subscriber may hold the start
+PRESENCE_EVERY_S = 0.02  # sim time: how often a missing consumer's ack publisher is looked for
 
 
 class PlantNode(LifecycleNode):
@@ -214,6 +216,7 @@ class _Resources:
         self.acks: dict[str, int] = {}
         self.last_ack: dict[str, int] = {}  # the last ack as received (before any re-basing)
         self.absent: set[str] = set()
+        self._presence: dict[str, tuple[float, bool]] = {}  # consumer -> (checked at, present)
         self.stopped = threading.Event()
         self.faults: queue.SimpleQueue[str] = queue.SimpleQueue()
         self.clock_rt: DeadlineClock | None = None
@@ -240,15 +243,16 @@ class _Resources:
                 qos.incoming(qos.CONTROL),
             )
         ]
+        self.ack_topics: dict[str, str] = {}  # consumer -> its resolved ack topic
         for consumer in node.consumers:
-            self.subscriptions.append(
-                node.create_subscription(
-                    SampleAckMsg,
-                    names.ack_topic(consumer),
-                    guarded(node, functools.partial(self._on_ack, consumer), f"{consumer} ack"),
-                    qos.incoming(qos.ACKS),
-                )
+            sub = node.create_subscription(
+                SampleAckMsg,
+                names.ack_topic(consumer),
+                guarded(node, functools.partial(self._on_ack, consumer), f"{consumer} ack"),
+                qos.incoming(qos.ACKS),
             )
+            self.subscriptions.append(sub)
+            self.ack_topics[consumer] = sub.topic_name
         self.thread = threading.Thread(target=self._run, name="plant-loop", daemon=True)
         self.thread.start()
 
@@ -445,8 +449,13 @@ class _Resources:
     def _flow_control(self, n: int) -> None:
         """Sim time: wait (lock held) until every present consumer has acked up to n − window.
 
-        A consumer whose ack publisher has gone (it died) is not waited for, so the plant keeps
-        the arm safe and the others going; when it comes back it is counted from sample n on.
+        A consumer whose own ack publisher has gone (it died) is not waited for, so the plant
+        keeps the arm safe and the others going. Once its ack publisher is back in the graph (a
+        restart) it is waited for again, and counted from its first ack on: a consumer that is
+        starting up must not be sent samples at the plant's full speed. Its executor takes one
+        queued event per message, so a burst it cannot take leaves that many stale events
+        queued in front of every later message for as long as flow control keeps it busy:
+        native memory that never shrinks (docs/faults.md#soak).
         """
         window = qos.SIM_TIME_WINDOW
         node = self.node
@@ -454,14 +463,34 @@ class _Resources:
             behind = [c for c in node.consumers if self.acks.get(c, 0) + window <= n]
             if not behind:
                 return
+            gone = []
             for c in behind:
-                present = node.count_publishers(names.ack_topic(c)) > 0
+                present = self._ack_publisher_present(c)
                 if not present and c not in self.absent:
                     self.absent.add(c)
                     node.get_logger().warning(f"{c} is gone: not waiting for its acks")
-            if all(c in self.absent for c in behind):
+                if not present:
+                    gone.append(c)
+            if len(gone) == len(behind):
                 return
             self.lock.wait(0.05)
+
+    def _ack_publisher_present(self, consumer: str) -> bool:
+        """Whether the consumer's own node (its name, this namespace) publishes its acks: a
+        foreign publisher on the ack topic neither keeps a dead consumer waited for nor holds
+        the samples back."""
+        now = time.monotonic()
+        checked, present = self._presence.get(consumer, (-math.inf, False))
+        if now - checked < PRESENCE_EVERY_S:  # a graph query per sample would halve the rate
+            return present
+        topic = self.ack_topics[consumer]
+        namespace = self.node.get_namespace()
+        present = any(
+            info.node_name == consumer and info.node_namespace == namespace
+            for info in self.node.get_publishers_info_by_topic(topic)
+        )
+        self._presence[consumer] = (now, present)
+        return present
 
     def _publish_events_locked(self) -> None:
         """Publish the player's events in the order it made them (call with the lock held:
