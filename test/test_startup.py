@@ -108,3 +108,119 @@ def test_plant_waits_for_each_consumers_subscription(launch) -> None:
     finally:
         executor.shutdown(timeout_sec=2.0)
         rclpy.shutdown(context=context)
+
+
+@pytest.mark.ros
+@pytest.mark.timeout(120)
+def test_plant_waits_again_for_a_consumer_whose_own_ack_publisher_is_back(launch) -> None:
+    """Sim-time flow control across a consumer's death and restart. A consumer whose own ack
+    publisher leaves the graph is not waited for (the plant runs on), and a foreign publisher
+    on its ack topic does not count as the consumer. Once the consumer's node publishes on the
+    ack topic again the plant waits for it, before its first ack: it must not send samples at
+    full speed into a consumer that is still starting up (docs/faults.md#soak).
+
+    Progress is the newest sample index seen (from the stamps; the probe got sample 0), not a
+    count: this process takes samples slower than a free-running plant makes them, so its
+    queues lag and drop."""
+    context = Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    executor = SingleThreadedExecutor(context=context)
+    lock = threading.Lock()
+    stamps: dict[str, list[int]] = {"probe": [], "learner": []}  # first and newest stamp
+    acking = threading.Event()
+    acking.set()
+    ack_lock = threading.Lock()
+
+    def keep(who: str):
+        def _on(msg: JointState) -> None:
+            with lock:
+                seen = stamps[who]
+                seen[min(len(seen), 1) :] = [_stamp(msg)]  # [first, newest]
+
+        return _on
+
+    def newest(who: str) -> int:
+        """The newest sample index ``who`` has seen (-1: none yet)."""
+        with lock:
+            seen = stamps[who]
+            if not seen:
+                return -1
+            return round((seen[-1] - stamps["probe"][0]) * BASE.rate_hz / 1e9)
+
+    def wait_for(what: str, predicate, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not predicate():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            time.sleep(0.02)
+
+    def settled(still_s: float = 1.0) -> int:
+        """Wait until the probe's newest sample stays the same for ``still_s``; return it."""
+        deadline = time.monotonic() + 30.0
+        value, since = newest("probe"), time.monotonic()
+        while time.monotonic() - since < still_s:
+            assert time.monotonic() < deadline, "the samples never stopped"
+            time.sleep(0.05)
+            if newest("probe") != value:
+                value, since = newest("probe"), time.monotonic()
+        return value
+
+    try:
+        learner = Node(names.LEARNER_NODE, context=context)
+        probe = Node("ham_rc_test_probe", context=context)
+        foreign = Node("ham_rc_test_foreign", context=context)
+        for node, who in ((learner, "learner"), (probe, "probe")):
+            node.create_subscription(JointState, names.JOINT_STATES, keep(who), qos.SAMPLES)
+            node.create_subscription(Clock, names.CLOCK, lambda _: None, qos.CLOCK)
+        seal = Sealer(run_key(), names.LEARNER_NODE)  # this test stands in for the learner
+        ack_topic = "/" + names.ack_topic(names.LEARNER_NODE)
+        acks = [learner.create_publisher(SampleAckMsg, ack_topic, qos.ACKS)]
+
+        def ack() -> None:
+            with ack_lock:  # the test thread destroys and makes the publisher
+                if acking.is_set() and acks:
+                    upto = newest("learner") + 1
+                    record = SampleAck(upto, upto)
+                    acks[0].publish(seal.seal_msg(to_msg(record), ack_topic, record))
+
+        learner.create_timer(0.02, ack)
+        feedforward = learner.create_publisher(FeedforwardMsg, names.FEEDFORWARD, qos.CONTROL)
+        for node in (learner, probe, foreign):
+            executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+
+        plant = launch("plant", sim_time_consumers="[learner]")
+        wait_for("the plant", lambda: feedforward.get_subscription_count() >= 1)
+        periods = 10  # far more samples than the plant plays in the phases below
+        for period in range(1, periods + 1):
+            ff = Feedforward(
+                period, 0.02, Phase.BASE, np.zeros((N, len(JOINTS))), JOINTS, BASE.rate_hz
+            )
+            feedforward.publish(seal.seal_msg(to_msg(ff), "/" + names.FEEDFORWARD, ff))
+        wait_for("samples under flow control", lambda: newest("probe") >= 1000)
+
+        # The learner dies: no more acks, its ack publisher leaves the graph. A foreign node
+        # publishes on the ack topic first: that must not keep the dead learner waited for.
+        foreign.create_publisher(SampleAckMsg, ack_topic, qos.ACKS)
+        with ack_lock:
+            acking.clear()
+            acked = newest("learner") + 1
+            learner.destroy_publisher(acks.pop())
+        wait_for(
+            "the plant to run on without the dead learner",
+            lambda: newest("probe") > acked + qos.SIM_TIME_WINDOW + 1000,
+        )
+
+        # The learner restarts: its ack publisher is back, it has not acked yet.
+        with ack_lock:
+            acks.append(learner.create_publisher(SampleAckMsg, ack_topic, qos.ACKS))
+        stopped = settled()
+        time.sleep(1.5)
+        assert newest("probe") == stopped, "samples sent to a consumer that has not acked"
+        assert stopped < periods * N - 1, "the plant stopped because it ran out of inputs"
+
+        acking.set()  # its first ack: the plant goes on
+        wait_for("samples after the first ack", lambda: newest("probe") > stopped + 1000)
+        assert plant.poll() is None
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        rclpy.shutdown(context=context)

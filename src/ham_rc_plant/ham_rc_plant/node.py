@@ -95,6 +95,9 @@ __all__ = ["PlantNode", "main"]
 
 MATCH_WAIT_S = 5.0  # sim time: how long an unmatched foreign subscriber may hold the start
 PRESENCE_EVERY_S = 0.02  # sim time: how often a missing consumer's ack publisher is looked for
+#: The node name the ROS graph gives an endpoint before its node's description has arrived
+#: (rmw_dds_common): a restarting consumer's ack publisher can show so for a moment.
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
 class PlantNode(LifecycleNode):
@@ -452,10 +455,8 @@ class _Resources:
         A consumer whose own ack publisher has gone (it died) is not waited for, so the plant
         keeps the arm safe and the others going. Once its ack publisher is back in the graph (a
         restart) it is waited for again, and counted from its first ack on: a consumer that is
-        starting up must not be sent samples at the plant's full speed. Its executor takes one
-        queued event per message, so a burst it cannot take leaves that many stale events
-        queued in front of every later message for as long as flow control keeps it busy:
-        native memory that never shrinks (docs/faults.md#soak).
+        starting up must not be sent samples at the plant's full speed (a reader flooded faster
+        than it takes grows in native memory, docs/faults.md#soak).
         """
         window = qos.SIM_TIME_WINDOW
         node = self.node
@@ -481,12 +482,13 @@ class _Resources:
         the samples back."""
         now = time.monotonic()
         checked, present = self._presence.get(consumer, (-math.inf, False))
-        if now - checked < PRESENCE_EVERY_S:  # a graph query per sample would halve the rate
+        if now - checked < PRESENCE_EVERY_S:  # not a graph query at every sample
             return present
         topic = self.ack_topics[consumer]
         namespace = self.node.get_namespace()
         present = any(
-            info.node_name == consumer and info.node_namespace == namespace
+            (info.node_name == consumer and info.node_namespace == namespace)
+            or info.node_name == UNKNOWN_NODE  # a new endpoint whose node is not known yet
             for info in self.node.get_publishers_info_by_topic(topic)
         )
         self._presence[consumer] = (now, present)
