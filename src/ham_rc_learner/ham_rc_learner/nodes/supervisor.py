@@ -374,6 +374,10 @@ class SupervisorNode(Node):
             self._set_state(RunState.FINISHED, f"{total} periods")
         elif self.procedure.is_frozen and self.state is RunState.RUNNING:
             self._set_state(RunState.FROZEN, f"since period {self.procedure.frozen_at}")
+        elif not self.procedure.is_frozen and self.state is RunState.FROZEN:
+            # Unfrozen: a frozen period's report flushed after the unfreeze request (which
+            # applies from the next plan) had set FROZEN again, and nothing set it back.
+            self._set_state(RunState.RUNNING, "")
 
     def _publish_report(self, r: PeriodReport, total: int) -> None:
         self.trust.publish(self.pub_report, r)
