@@ -69,6 +69,7 @@ from ham_rc_msgs_py.conversions import (
     time_msg,
 )
 from ham_rc_msgs_py.errors import ConfigError, HamRcError
+from ham_rc_msgs_py.graph import UNKNOWN_NODE
 from ham_rc_msgs_py.params import params_for, samples_per_period, validate_parameters
 from ham_rc_msgs_py.records import (
     Feedforward,
@@ -95,9 +96,6 @@ __all__ = ["PlantNode", "main"]
 
 MATCH_WAIT_S = 5.0  # sim time: how long an unmatched foreign subscriber may hold the start
 PRESENCE_EVERY_S = 0.02  # sim time: how often a missing consumer's ack publisher is looked for
-#: The node name the ROS graph gives an endpoint before its node's description has arrived
-#: (rmw_dds_common): a restarting consumer's ack publisher can show so for a moment.
-UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
 
 
 class PlantNode(LifecycleNode):
@@ -488,7 +486,9 @@ class _Resources:
         namespace = self.node.get_namespace()
         present = any(
             (info.node_name == consumer and info.node_namespace == namespace)
-            or info.node_name == UNKNOWN_NODE  # a new endpoint whose node is not known yet
+            # A restarting consumer's new ack publisher can be unnamed for a moment (graph.py):
+            # waiting for it then is safe, running on into it is what this wait prevents.
+            or info.node_name == UNKNOWN_NODE
             for info in self.node.get_publishers_info_by_topic(topic)
         )
         self._presence[consumer] = (now, present)
