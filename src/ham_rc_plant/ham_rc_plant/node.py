@@ -91,6 +91,7 @@ from ham_rc_plant.factory import check_plant_parameters, player_from_parameters
 from ham_rc_plant.kinematics import UrdfKinematics
 from ham_rc_plant.player import Command, PeriodPlayer
 from ham_rc_plant.realtime import DeadlineClock
+from ham_rc_plant.renewal import RenewingPublisher
 
 __all__ = ["PlantNode", "main"]
 
@@ -223,7 +224,10 @@ class _Resources:
         self.clock_rt: DeadlineClock | None = None
         self.published = 0  # joint states published
         self.trust = node.trust
-        self.pub_js = node.create_publisher(JointState, names.JOINT_STATES, qos.SAMPLES)
+        # The sample-rate writers are renewed in sim time when a reader leaves (renewal.py).
+        self.pub_js = RenewingPublisher(
+            node, JointState, names.JOINT_STATES, qos.SAMPLES, self.stopped
+        )
         self.js_topic = self.pub_js.topic_name
         self.pub_events = node.create_publisher(PlantEventMsg, names.PLANT_EVENTS, qos.CONTROL)
         # The arm's URDF, latched as robot_state_publisher does: Foxglove/RViz draw it.
@@ -233,7 +237,9 @@ class _Resources:
             String(data=self.trust.sealer.seal_text(description, self.pub_description.topic_name))
         )
         self.pub_clock = (
-            node.create_publisher(Clock, names.CLOCK, qos.CLOCK) if node.sim_time else None
+            RenewingPublisher(node, Clock, names.CLOCK, qos.CLOCK, self.stopped)
+            if node.sim_time
+            else None
         )
         self.tf = _Frames(node, description) if node.tf_every else None
         self.subscriptions = [
@@ -291,9 +297,11 @@ class _Resources:
         node = self.node
         for sub in self.subscriptions:
             node.destroy_subscription(sub)
-        for pub in (self.pub_js, self.pub_events, self.pub_description, self.pub_clock):
-            if pub is not None:
-                node.destroy_publisher(pub)
+        for pub in (self.pub_events, self.pub_description):
+            node.destroy_publisher(pub)
+        for renewing in (self.pub_js, self.pub_clock):
+            if renewing is not None:
+                renewing.destroy()
         if self.tf is not None:
             self.tf.close()
 
@@ -423,6 +431,7 @@ class _Resources:
             while not due and not self.stopped.is_set():
                 self._publish_events_locked()
                 self.lock.wait(0.05)
+                self._look_at_readers()
                 due = self.player.tick(wait_for_command=True)
             if not due:
                 return
@@ -431,6 +440,10 @@ class _Resources:
             if node.consumers:
                 self._flow_control(n)
             self._publish_events_locked()
+        if node.sim_time:
+            for renewing in (self.pub_js, self.pub_clock):
+                if renewing is not None:
+                    renewing.renew_if_a_reader_left()
         stamp_ns = sample_stamp_ns(n, self.epoch_ns, node.rate_hz)
         if self.pub_clock is not None and n % node.clock_every == 0:
             self.pub_clock.publish(Clock(clock=time_msg(stamp_ns)))
@@ -473,6 +486,14 @@ class _Resources:
             if len(gone) == len(behind):
                 return
             self.lock.wait(0.05)
+            self._look_at_readers()
+
+    def _look_at_readers(self) -> None:
+        """While the plant waits: note readers leaving (and others joining meanwhile), so that
+        the next sample goes out on renewed writers (renewal.py)."""
+        for renewing in (self.pub_js, self.pub_clock):
+            if renewing is not None:
+                renewing.look()
 
     def _ack_publisher_present(self, consumer: str) -> bool:
         """Whether the consumer's own node (its name, this namespace) publishes its acks: a
