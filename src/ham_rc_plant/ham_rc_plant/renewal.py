@@ -94,19 +94,23 @@ class RenewingPublisher:
         """Replace the writer if a reader left since the last renewal (see the module doc);
         whether it did."""
         self.look()
-        if not self._left:
+        if not self._left or self.stopped.is_set():
             return False
         self._left = False
         old = self.publisher
-        acked = old.wait_for_all_acked(Duration(seconds=RENEW_WAIT_S))
+        deadline = time.monotonic() + RENEW_WAIT_S
+        acked = False
+        while not acked and time.monotonic() < deadline:  # in slices: a shutdown stops it
+            if self.stopped.is_set():
+                return False  # shutting down: the node destroys the writer
+            acked = bool(old.wait_for_all_acked(Duration(seconds=0.05)))
         readers = old.get_subscription_count()
         new = self.node.create_publisher(self.msg_type, self.topic_name, self.profile)
         deadline = time.monotonic() + RENEW_WAIT_S
-        while (
-            new.get_subscription_count() < readers
-            and time.monotonic() < deadline
-            and not self.stopped.is_set()
-        ):
+        while new.get_subscription_count() < readers and time.monotonic() < deadline:
+            if self.stopped.is_set():
+                self.node.destroy_publisher(new)
+                return False
             time.sleep(0.002)
         matched = new.get_subscription_count()
         self.publisher = new
