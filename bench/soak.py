@@ -43,6 +43,8 @@ from ham_rc_learner.launch.processes import start_process, stop_process_group
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config" / "tracking.yaml"
 VENV_BIN = Path(sys.executable).parent
+#: A run that completes no period for this long has stopped (result_timeout_s is 60 s).
+STALL_S = 180.0
 PERIOD_SAMPLES = 5141  # one period and its rest once frozen (4 s + Δt∞ 1.141 s), for drops
 FAULTS = (
     "learner SIGKILL",
@@ -202,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             stack.start(name)
         ff_pub = ros.node.create_publisher(Feedforward, names.FEEDFORWARD, qos.CONTROL)
         next_fault, turn, last_rss = 10, 0, 0.0
+        last_done, progressed = 0, time.monotonic()
         while True:
             reports = dict(ros.reports)
             done = max(reports, default=0)
@@ -213,6 +216,15 @@ def main(argv: list[str] | None = None) -> int:
                 break
             if time.monotonic() - started > 3 * 3600:
                 print("FAIL: timed out", flush=True)
+                break
+            if done > last_done:
+                last_done, progressed = done, time.monotonic()
+            elif time.monotonic() - progressed > STALL_S:
+                print(
+                    f"FAIL: no period completed for {STALL_S:g} s after period {done} "
+                    f"(a fault of the run? see the supervisor's log in {out})",
+                    flush=True,
+                )
                 break
             sim_s = reports[done]["t0_s"] if done else 0.0
             if time.monotonic() - last_rss >= 5.0:
