@@ -291,7 +291,10 @@ def test_resume_runs_nothing_new(tmp_path: Path, capsys) -> None:
 def test_ctrl_c_keeps_finished_points_and_resume_finishes(tmp_path: Path, spawn, capsys) -> None:
     out = tmp_path / "out"
     grid = ["--grid", "supervisor:gain=2000,3000,4000,5000,6000,7000,8000,9000"]
-    settings = ["--set", "supervisor:max_periods=8"]
+    # Points long enough (about 0.7 s each here) that Ctrl-C after the first finds the others
+    # unfinished: with 8 periods a point took milliseconds, and all 8 were done before the
+    # signal came (seen in CI, 2026-12-17).
+    settings = ["--set", "supervisor:max_periods=100"]
     cmd = [
         str(Path(sys.executable).parent / "ham-rc"),
         "sweep",
