@@ -104,7 +104,10 @@ def test_plant_waits_for_each_consumers_subscription(launch) -> None:
             time.sleep(0.05)
         with lock:
             assert got["learner"][0] == got["probe"][0], "the learner missed the first samples"
-            assert got["learner"] == got["probe"][: len(got["learner"])]
+            # The same samples, compared as far as both have taken them (one executor takes
+            # the two subscriptions in turn, so one can be a sample ahead).
+            n = min(len(got["learner"]), len(got["probe"]))
+            assert got["learner"][:n] == got["probe"][:n]
     finally:
         executor.shutdown(timeout_sec=2.0)
         rclpy.shutdown(context=context)

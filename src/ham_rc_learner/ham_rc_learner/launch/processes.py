@@ -28,6 +28,10 @@ _prctl = ctypes.CDLL(None, use_errno=True).prctl if sys.platform.startswith("lin
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec
     if _prctl is not None:
         _prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    # A launcher started in the background (a shell without job control) ignores SIGINT, and
+    # its children would inherit that; they are stopped by SIGINT (stop_process_group), and
+    # Python installs its Ctrl-C handler only where SIGINT is not ignored at start.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def start_process(cmd: Sequence[str], env: dict[str, str], **kwargs: Any) -> subprocess.Popen:
@@ -37,7 +41,7 @@ def start_process(cmd: Sequence[str], env: dict[str, str], **kwargs: Any) -> sub
         list(cmd),
         env=env,
         start_new_session=True,
-        # PR_SET_PDEATHSIG can only be set in the child; _die_with_parent makes one syscall.
+        # PR_SET_PDEATHSIG can only be set in the child; _die_with_parent also restores SIGINT.
         preexec_fn=_die_with_parent,  # noqa: PLW1509
         **kwargs,
     )
