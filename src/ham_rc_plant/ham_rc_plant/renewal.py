@@ -64,7 +64,6 @@ class RenewingPublisher:
         self.stopped = stopped
         self.publisher = node.create_publisher(msg_type, topic, profile)
         self.topic_name: str = self.publisher.topic_name
-        self.renewals = 0
         self._matched = 0  # the matched count at the last look
         self._left = False  # a reader left since the last renewal
         self._looked = -math.inf  # when (monotonic) the matched count was last looked at
@@ -116,7 +115,6 @@ class RenewingPublisher:
         self.publisher = new
         self.node.destroy_publisher(old)
         self._matched = matched
-        self.renewals += 1
         logger = self.node.get_logger()
         if acked and matched >= readers:
             logger.info(
